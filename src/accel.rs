@@ -1,0 +1,212 @@
+//! Closest-hit and shadow (any-hit) queries over an obvhs compressed wide BVH (CWBVH,
+//! Ylitie et al. 2017), built in parallel with PLOC.
+//!
+//! Robustness without light leaks or acne: rays leave a surface from a point pushed off along
+//! the geometric normal by a few ulps of its magnitude ([`offset_origin`]), and every query skips
+//! the triangle it starts on (a flat triangle can never be hit again by a ray leaving it); shadow
+//! rays also skip the triangle they end on, so no end-point offset is needed.
+
+use crate::scene::Triangle;
+use glam::{UVec2, Vec3, Vec3A};
+use obvhs::cwbvh::CwBvh;
+use obvhs::ray::Ray;
+use obvhs::rt_triangle::RtTriangle;
+use obvhs::BvhBuildParams;
+use std::time::Duration;
+
+/// No triangle: used where a ray starts at the camera or at a punctual light.
+pub const NO_TRIANGLE: u32 = u32::MAX;
+
+#[derive(Clone, Copy, Debug)]
+pub struct Hit {
+    pub t: f32,
+    pub triangle: u32,
+    /// Barycentric weights of vertices 1 and 2 (vertex 0 gets 1 − b1 − b2).
+    pub b1: f32,
+    pub b2: f32,
+}
+
+pub struct Accel {
+    bvh: CwBvh,
+    /// Triangles in BVH leaf order, ready for Möller–Trumbore.
+    tris: Vec<RtTriangle>,
+    /// Scene triangle index of each entry of `tris`.
+    ids: Vec<u32>,
+}
+
+impl Accel {
+    /// Builds over every triangle with a non-zero, finite area (degenerate ones cannot be hit).
+    pub fn build(triangles: &[Triangle]) -> Self {
+        let mut ids = Vec::with_capacity(triangles.len());
+        let mut build_tris = Vec::with_capacity(triangles.len());
+        for (i, t) in triangles.iter().enumerate() {
+            let a = t.area();
+            if a > 0.0 && a.is_finite() && t.p.iter().all(|p| p.is_finite()) {
+                ids.push(i as u32);
+                build_tris.push(obvhs::triangle::Triangle {
+                    v0: t.p[0].into(),
+                    v1: t.p[1].into(),
+                    v2: t.p[2].into(),
+                });
+            }
+        }
+        if build_tris.is_empty() {
+            return Accel {
+                bvh: CwBvh::default(),
+                tris: Vec::new(),
+                ids: Vec::new(),
+            };
+        }
+        let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(
+            &build_tris,
+            BvhBuildParams::medium_build(),
+            &mut Duration::default(),
+        );
+        let tris = bvh
+            .primitive_indices
+            .iter()
+            .map(|&i| RtTriangle::from(&build_tris[i as usize]))
+            .collect();
+        let ids = bvh.primitive_indices.iter().map(|&i| ids[i as usize]).collect();
+        Accel { bvh, tris, ids }
+    }
+
+    pub fn triangle_count(&self) -> usize {
+        self.tris.len()
+    }
+
+    /// The closest hit along `origin + t·dir`, t in (0, t_max), ignoring triangle `skip`.
+    #[inline]
+    pub fn intersect(&self, origin: Vec3, dir: Vec3, t_max: f32, skip: u32) -> Option<Hit> {
+        if self.tris.is_empty() {
+            return None;
+        }
+        let mut ray = Ray::new(Vec3A::from(origin), Vec3A::from(dir), 0.0, t_max);
+        let mut best = u32::MAX;
+        let mut state = self.bvh.new_traversal(ray.direction);
+        let mut node;
+        obvhs::traverse!(
+            self.bvh,
+            node,
+            state,
+            node.intersect_ray(&ray, state.oct_inv4),
+            {
+                let i = state.primitive_id as usize;
+                if self.ids[i] != skip {
+                    let t = self.tris[i].intersect(&ray);
+                    if t < ray.tmax && t > 0.0 {
+                        ray.tmax = t;
+                        best = i as u32;
+                    }
+                }
+            }
+        );
+        if best == u32::MAX {
+            return None;
+        }
+        let tri = &self.tris[best as usize];
+        let b = tri.compute_barycentric(&ray);
+        Some(Hit {
+            t: ray.tmax,
+            triangle: self.ids[best as usize],
+            b1: b.x,
+            b2: b.y,
+        })
+    }
+
+    /// True when something blocks `origin + t·dir` for t in (0, t_max), ignoring the triangles
+    /// the segment starts and ends on.
+    #[inline]
+    pub fn occluded(&self, origin: Vec3, dir: Vec3, t_max: f32, skip_a: u32, skip_b: u32) -> bool {
+        if self.tris.is_empty() {
+            return false;
+        }
+        let ray = Ray::new(Vec3A::from(origin), Vec3A::from(dir), 0.0, t_max);
+        let mut state = self.bvh.new_traversal(ray.direction);
+        let mut node;
+        let mut blocked = false;
+        'search: {
+            obvhs::traverse!(
+                self.bvh,
+                node,
+                state,
+                node.intersect_ray(&ray, state.oct_inv4),
+                {
+                    let i = state.primitive_id as usize;
+                    let id = self.ids[i];
+                    if id != skip_a && id != skip_b {
+                        let t = self.tris[i].intersect(&ray);
+                        if t < ray.tmax && t > 0.0 {
+                            blocked = true;
+                            break 'search;
+                        }
+                    }
+                }
+            );
+        }
+        blocked
+    }
+}
+
+/// Pushes a surface point off the surface, to the side of `n_geometric` that `dir` leaves
+/// towards, by a few ulps of the point's largest coordinate: enough to clear the rounding error
+/// of the barycentric hit point (pbrt-v4 §6.8.6 bounds it by γ₇ Σ|bᵢpᵢ|), and so small that
+/// no light can leak through a corner where two walls meet.
+#[inline]
+pub fn offset_origin(p: Vec3, n_geometric: Vec3, dir: Vec3) -> Vec3 {
+    let magnitude = p.abs().max_element();
+    let eps = magnitude * 4e-6 + 1e-9;
+    let n = if n_geometric.dot(dir) < 0.0 {
+        -n_geometric
+    } else {
+        n_geometric
+    };
+    p + n * eps
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Vec2;
+
+    fn tri(p: [Vec3; 3]) -> Triangle {
+        Triangle {
+            p,
+            n: [Vec3::Z; 3],
+            uv: [Vec2::ZERO; 3],
+            material: 0,
+        }
+    }
+
+    #[test]
+    fn barycentrics_reconstruct_the_hit_point() {
+        let tris = vec![
+            tri([Vec3::new(-1.0, -1.0, 0.0), Vec3::new(2.0, -1.0, 0.0), Vec3::new(-1.0, 3.0, 0.0)]),
+            tri([Vec3::new(-1.0, -1.0, -2.0), Vec3::new(2.0, -1.0, -2.0), Vec3::new(-1.0, 3.0, -2.0)]),
+            // Degenerate: skipped by the build, never hit.
+            tri([Vec3::ZERO, Vec3::ZERO, Vec3::X]),
+        ];
+        let accel = Accel::build(&tris);
+        assert_eq!(accel.triangle_count(), 2);
+        let o = Vec3::new(0.1, 0.2, 5.0);
+        let d = Vec3::new(0.01, 0.02, -1.0).normalize();
+        let h = accel.intersect(o, d, f32::INFINITY, NO_TRIANGLE).unwrap();
+        assert_eq!(h.triangle, 0);
+        let t = &tris[0];
+        let p = t.p[0] * (1.0 - h.b1 - h.b2) + t.p[1] * h.b1 + t.p[2] * h.b2;
+        assert!((p - (o + d * h.t)).length() < 1e-5);
+        // Skipping the first surface finds the second; both are behind a blocker test.
+        let h2 = accel.intersect(o, d, f32::INFINITY, 0).unwrap();
+        assert_eq!(h2.triangle, 1);
+        assert!(accel.occluded(o, d, 100.0, NO_TRIANGLE, NO_TRIANGLE));
+        assert!(!accel.occluded(o, d, 100.0, 0, 1));
+        assert!(!accel.occluded(o, d, 4.0, NO_TRIANGLE, NO_TRIANGLE));
+    }
+
+    #[test]
+    fn empty_scene_has_no_hits() {
+        let accel = Accel::build(&[]);
+        assert!(accel.intersect(Vec3::ZERO, Vec3::Z, 1e9, NO_TRIANGLE).is_none());
+        assert!(!accel.occluded(Vec3::ZERO, Vec3::Z, 1e9, NO_TRIANGLE, NO_TRIANGLE));
+    }
+}

@@ -1,0 +1,280 @@
+//! Scattering models, one file each, every one with `eval`, `sample` and `pdf` side by side.
+//!
+//! All directions are in the local shading frame whose +z is the surface's front normal (the
+//! counter-clockwise geometric side). `wo` is the direction the path arrived from (towards the
+//! camera for camera paths, towards the light for light paths) and `wi` the one it continues
+//! along; [`TransportMode`] says which quantity travels, since refraction is not symmetric
+//! (Veach 1997, §5.2). Opaque lobes reflect on both sides: they mirror both directions to the
+//! side `wo` lies on.
+//!
+//! Delta lobes (mirror, smooth glass) return zero from `eval` and `pdf`; their `sample` gives the
+//! discrete probability as `pdf` and `f` such that `f · |cos θi| / pdf` is the path weight, as in
+//! pbrt-v4.
+
+mod dielectric;
+mod ggx;
+mod lambert;
+mod mirror;
+
+pub use dielectric::fresnel_dielectric;
+
+use crate::Color;
+use glam::{Vec2, Vec3};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TransportMode {
+    /// Camera paths: radiance flows from `wi` to `wo`.
+    Radiance,
+    /// Light paths: importance flows from `wi` to `wo`, i.e. light from `wo` to `wi`.
+    Importance,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub enum Lobe {
+    Lambert { albedo: Color },
+    Mirror { reflectance: Color },
+    Conductor { reflectance: Color, alpha: f32 },
+    Dielectric { eta: f32 },
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct BsdfSample {
+    pub wi: Vec3,
+    pub f: Color,
+    pub pdf: f32,
+    pub delta: bool,
+}
+
+impl BsdfSample {
+    /// The throughput factor f·|cos θi|/pdf.
+    #[inline]
+    pub fn weight(&self) -> Color {
+        self.f * (self.wi.z.abs() / self.pdf)
+    }
+}
+
+impl Lobe {
+    #[inline]
+    pub fn is_delta(&self) -> bool {
+        matches!(self, Lobe::Mirror { .. } | Lobe::Dielectric { .. })
+    }
+
+    #[inline]
+    fn eval(&self, wo: Vec3, wi: Vec3) -> Color {
+        match *self {
+            Lobe::Lambert { albedo } => lambert::eval(albedo, wo, wi),
+            Lobe::Conductor { reflectance, alpha } => ggx::eval(reflectance, alpha, wo, wi),
+            Lobe::Mirror { .. } | Lobe::Dielectric { .. } => Color::ZERO,
+        }
+    }
+
+    #[inline]
+    fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
+        match *self {
+            Lobe::Lambert { .. } => lambert::pdf(wo, wi),
+            Lobe::Conductor { alpha, .. } => ggx::pdf(alpha, wo, wi),
+            Lobe::Mirror { .. } | Lobe::Dielectric { .. } => 0.0,
+        }
+    }
+
+    #[inline]
+    fn sample(&self, wo: Vec3, u1: f32, u2: Vec2, mode: TransportMode) -> Option<BsdfSample> {
+        match *self {
+            Lobe::Lambert { albedo } => lambert::sample(albedo, wo, u2),
+            Lobe::Conductor { reflectance, alpha } => ggx::sample(reflectance, alpha, wo, u2),
+            Lobe::Mirror { reflectance } => mirror::sample(reflectance, wo),
+            Lobe::Dielectric { eta } => dielectric::sample(eta, wo, u1, mode),
+        }
+    }
+}
+
+/// A probabilistic mixture of at most three lobes (see `Material::bsdf` for the blend rule).
+#[derive(Clone, Copy, Debug)]
+pub struct Bsdf {
+    pub lobes: [Lobe; 3],
+    pub weights: [f32; 3],
+    pub count: usize,
+}
+
+impl Bsdf {
+    pub fn single(lobe: Lobe) -> Self {
+        Bsdf {
+            lobes: [lobe; 3],
+            weights: [1.0, 0.0, 0.0],
+            count: 1,
+        }
+    }
+
+    /// `(1 − w)·a + w·b`.
+    pub fn mix(a: Lobe, b: Lobe, w: f32) -> Self {
+        Bsdf {
+            lobes: [a, b, b],
+            weights: [1.0 - w, w, 0.0],
+            count: 2,
+        }
+    }
+
+    /// Mixes this BSDF with `other`, which gets probability `w`.
+    pub fn mixed_with(mut self, other: Lobe, w: f32) -> Self {
+        if self.count == 3 {
+            return self;
+        }
+        for x in &mut self.weights[..self.count] {
+            *x *= 1.0 - w;
+        }
+        self.lobes[self.count] = other;
+        self.weights[self.count] = w;
+        self.count += 1;
+        self
+    }
+
+    /// True when every lobe is a delta: such a vertex cannot be connected to.
+    #[inline]
+    pub fn is_delta(&self) -> bool {
+        self.lobes[..self.count].iter().all(Lobe::is_delta)
+    }
+
+    /// f(wo, wi) of the non-delta lobes.
+    #[inline]
+    pub fn eval(&self, wo: Vec3, wi: Vec3) -> Color {
+        let mut f = Color::ZERO;
+        for i in 0..self.count {
+            f += self.weights[i] * self.lobes[i].eval(wo, wi);
+        }
+        f
+    }
+
+    /// Solid-angle density with which [`Bsdf::sample`] returns `wi` (non-delta part).
+    #[inline]
+    pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
+        let mut p = 0.0;
+        for i in 0..self.count {
+            p += self.weights[i] * self.lobes[i].pdf(wo, wi);
+        }
+        p
+    }
+
+    /// Picks a lobe by its weight with `u1`, reusing the rest of `u1` inside the lobe, then
+    /// samples it. A non-delta result carries the whole mixture's f and pdf, so the estimate
+    /// is the one-sample mixture estimator (Veach 1997, §9.2.3).
+    #[inline]
+    pub fn sample(&self, wo: Vec3, u1: f32, u2: Vec2, mode: TransportMode) -> Option<BsdfSample> {
+        if self.count == 1 {
+            return self.lobes[0].sample(wo, u1, u2, mode);
+        }
+        let mut acc = 0.0;
+        let mut chosen = self.count - 1;
+        let mut u_rest = u1;
+        for i in 0..self.count {
+            let w = self.weights[i];
+            if u1 < acc + w || i == self.count - 1 {
+                chosen = i;
+                u_rest = ((u1 - acc) / w.max(1e-20)).clamp(0.0, crate::sampler::ONE_MINUS_EPSILON);
+                break;
+            }
+            acc += w;
+        }
+        let w = self.weights[chosen];
+        if w <= 0.0 {
+            return None;
+        }
+        let mut s = self.lobes[chosen].sample(wo, u_rest, u2, mode)?;
+        if s.delta {
+            s.f *= w;
+            s.pdf *= w;
+        } else {
+            s.f = self.eval(wo, s.wi);
+            s.pdf = self.pdf(wo, s.wi);
+            if s.pdf <= 0.0 {
+                return None;
+            }
+        }
+        Some(s)
+    }
+}
+
+/// Cosine of the local direction, with both mirrored to `wo`'s side: the helper the opaque
+/// lobes use to reflect on both faces.
+#[inline]
+fn to_upper(wo: Vec3, wi: Vec3) -> (Vec3, Vec3) {
+    if wo.z < 0.0 {
+        (-wo, -wi)
+    } else {
+        (wo, wi)
+    }
+}
+
+#[inline]
+fn reflect(wo: Vec3) -> Vec3 {
+    Vec3::new(-wo.x, -wo.y, wo.z)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::{square_to_uniform_sphere, UNIFORM_SPHERE_PDF};
+    use crate::sampler::Pcg32;
+
+    fn lobes() -> Vec<Bsdf> {
+        vec![
+            Bsdf::single(Lobe::Lambert { albedo: Color::splat(0.7) }),
+            Bsdf::single(Lobe::Conductor { reflectance: Color::splat(0.9), alpha: 0.3 }),
+            Bsdf::single(Lobe::Conductor { reflectance: Color::ONE, alpha: 0.05 }),
+            Bsdf::single(Lobe::Conductor { reflectance: Color::ONE, alpha: 1.0 }),
+            Bsdf::mix(
+                Lobe::Lambert { albedo: Color::splat(0.5) },
+                Lobe::Conductor { reflectance: Color::ONE, alpha: 0.2 },
+                0.4,
+            ),
+        ]
+    }
+
+    /// `sample`, `eval` and `pdf` must describe the same distribution: the sampled weight
+    /// equals f·cos/pdf recomputed from eval/pdf, the pdf integrates to (at most) one, and the
+    /// estimator of ∫ f cos dωi by sampling equals the one by uniform sphere sampling.
+    #[test]
+    fn sample_eval_and_pdf_agree() {
+        let mut rng = Pcg32::new(11, 5);
+        for bsdf in lobes() {
+            for &cos_o in &[0.9f32, 0.5, 0.1, -0.6] {
+                let sin_o = (1.0 - cos_o * cos_o).sqrt();
+                let wo = Vec3::new(sin_o, 0.0, cos_o);
+                let n = 400_000;
+                let (mut by_sampling, mut by_uniform, mut pdf_integral) = (0.0f64, 0.0f64, 0.0f64);
+                for _ in 0..n {
+                    let u = Vec2::new(rng.next_f32(), rng.next_f32());
+                    if let Some(s) = bsdf.sample(wo, rng.next_f32(), u, TransportMode::Radiance) {
+                        let f = bsdf.eval(wo, s.wi);
+                        let pdf = bsdf.pdf(wo, s.wi);
+                        assert!((f - s.f).abs().max_element() <= 1e-3 * (1.0 + f.max_element()));
+                        assert!((pdf - s.pdf).abs() <= 1e-3 * (1.0 + pdf), "{pdf} vs {}", s.pdf);
+                        by_sampling += s.weight().x as f64;
+                    }
+                    let wi = square_to_uniform_sphere(Vec2::new(rng.next_f32(), rng.next_f32()));
+                    by_uniform += (bsdf.eval(wo, wi).x * wi.z.abs() / UNIFORM_SPHERE_PDF) as f64;
+                    pdf_integral += (bsdf.pdf(wo, wi) / UNIFORM_SPHERE_PDF) as f64;
+                }
+                let (a, b, p) = (by_sampling / n as f64, by_uniform / n as f64, pdf_integral / n as f64);
+                assert!(p <= 1.02, "pdf integrates to {p}");
+                assert!(a <= 1.0 + 1e-3, "albedo {a} > 1");
+                // The uniform estimate of a sharp lobe is noisy: allow its standard error.
+                let tol = 0.01 + if bsdf.lobes[0].is_delta() { 0.0 } else { 0.03 };
+                assert!((a - b).abs() < tol * (1.0 + b), "{bsdf:?} cos_o {cos_o}: {a} vs {b}");
+            }
+        }
+    }
+
+    /// Helmholtz reciprocity of the non-delta lobes: f(wo, wi) = f(wi, wo).
+    #[test]
+    fn reflection_is_reciprocal() {
+        let mut rng = Pcg32::new(2, 9);
+        for bsdf in lobes() {
+            for _ in 0..1000 {
+                let a = square_to_uniform_sphere(Vec2::new(rng.next_f32(), rng.next_f32()));
+                let b = square_to_uniform_sphere(Vec2::new(rng.next_f32(), rng.next_f32()));
+                let (f1, f2) = (bsdf.eval(a, b), bsdf.eval(b, a));
+                assert!((f1 - f2).abs().max_element() <= 1e-4 * (1.0 + f1.max_element()));
+            }
+        }
+    }
+}

@@ -1,0 +1,108 @@
+//! The pinhole camera of `SCENES.md`: it looks down its local −Z, `yfov` is the vertical field
+//! of view, the aspect is the render's width/height, and pixel (x, y) with y downward covers
+//! [x, x+1) × [y, y+1) (box filter).
+
+use glam::{Mat4, Vec2, Vec3};
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Camera {
+    pub position: Vec3,
+    /// World-space unit axes: right (+x), up (+y) and forward (−z of the camera).
+    pub right: Vec3,
+    pub up: Vec3,
+    pub forward: Vec3,
+    pub yfov: f32,
+}
+
+impl Camera {
+    /// From a node's world matrix (scale is removed) and a vertical field of view.
+    pub fn from_matrix(world: Mat4, yfov: f32) -> Self {
+        let position = world.transform_point3(Vec3::ZERO);
+        let right = world.transform_vector3(Vec3::X).normalize_or(Vec3::X);
+        let up0 = world.transform_vector3(Vec3::Y);
+        let forward = world.transform_vector3(-Vec3::Z).normalize_or(-Vec3::Z);
+        // Re-orthogonalise in case the matrix has shear.
+        let up = (up0 - forward * up0.dot(forward)).normalize_or(Vec3::Y);
+        let right = forward.cross(up).normalize_or(right);
+        Camera {
+            position,
+            right,
+            up,
+            forward,
+            yfov,
+        }
+    }
+
+    pub fn look_at(position: Vec3, target: Vec3, up_hint: Vec3, yfov: f32) -> Self {
+        let forward = (target - position).normalize_or(-Vec3::Z);
+        let mut right = forward.cross(up_hint);
+        if right.length_squared() < 1e-12 {
+            right = forward.cross(Vec3::X);
+        }
+        let right = right.normalize();
+        let up = right.cross(forward);
+        Camera {
+            position,
+            right,
+            up,
+            forward,
+            yfov,
+        }
+    }
+
+    /// A camera on +Z that frames the bounding box (for scenes that have none).
+    pub fn framing(min: Vec3, max: Vec3) -> Self {
+        let center = 0.5 * (min + max);
+        let radius = (0.5 * (max - min).length()).max(1e-3);
+        let yfov = 40f32.to_radians();
+        let distance = radius / (0.5 * yfov).sin();
+        Camera::look_at(center + Vec3::Z * distance, center, Vec3::Y, yfov)
+    }
+
+    /// The unit direction through raster position `raster` (in pixels) of a `size` image.
+    #[inline]
+    pub fn direction(&self, raster: Vec2, size: Vec2) -> Vec3 {
+        let tan_half = (0.5 * self.yfov).tan();
+        let aspect = size.x / size.y;
+        let sx = (2.0 * raster.x / size.x - 1.0) * tan_half * aspect;
+        let sy = (1.0 - 2.0 * raster.y / size.y) * tan_half;
+        (self.forward + self.right * sx + self.up * sy).normalize()
+    }
+
+    /// Where a world point projects on the raster, if in front of the camera and inside the
+    /// image: what a light-path vertex connects through.
+    pub fn raster_position(&self, p: Vec3, size: Vec2) -> Option<Vec2> {
+        let d = p - self.position;
+        let z = d.dot(self.forward);
+        if z <= 0.0 {
+            return None;
+        }
+        let tan_half = (0.5 * self.yfov).tan();
+        let aspect = size.x / size.y;
+        let sx = d.dot(self.right) / (z * tan_half * aspect);
+        let sy = d.dot(self.up) / (z * tan_half);
+        let r = Vec2::new((sx + 1.0) * 0.5 * size.x, (1.0 - sy) * 0.5 * size.y);
+        (r.x >= 0.0 && r.y >= 0.0 && r.x < size.x && r.y < size.y).then_some(r)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn directions_and_projection_are_inverse() {
+        let cam = Camera::from_matrix(Mat4::from_translation(Vec3::new(0.0, 0.0, 3.9)), 0.686);
+        let size = Vec2::new(320.0, 200.0);
+        // The image centre looks down −Z.
+        assert!((cam.direction(size * 0.5, size) - -Vec3::Z).length() < 1e-6);
+        // The top edge is yfov/2 above the axis.
+        let top = cam.direction(Vec2::new(160.0, 0.0), size);
+        assert!((top.y.atan2(-top.z) - 0.343).abs() < 1e-4);
+        for r in [Vec2::new(10.5, 20.25), Vec2::new(300.0, 150.0)] {
+            let p = cam.position + cam.direction(r, size) * 2.7;
+            assert!((cam.raster_position(p, size).unwrap() - r).length() < 1e-3);
+        }
+        assert!(cam.raster_position(cam.position + Vec3::Z, size).is_none());
+    }
+}

@@ -1,0 +1,117 @@
+use bidirlab::scene::builtin;
+use clap::{Parser, Subcommand};
+
+mod commands;
+
+#[derive(Parser)]
+#[command(name = "bidirlab", version, about = "Explore light transport: progressive CPU path tracing and its relatives")]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+/// Options shared by every command that renders.
+#[derive(clap::Args, Clone, Debug)]
+pub struct RenderArgs {
+    /// Integrator name (see `bidirlab info --integrators`)
+    #[arg(long, short = 'i', default_value = "mis")]
+    pub integrator: String,
+    /// Image width (default: the scene's, else 256)
+    #[arg(long)]
+    pub width: Option<u32>,
+    /// Image height (default: the scene's, else 256)
+    #[arg(long)]
+    pub height: Option<u32>,
+    /// Longest path in segments from the camera (1 = lights seen directly)
+    #[arg(long)]
+    pub max_depth: Option<u32>,
+    /// Seed of the sample streams
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Render threads (default: one per core)
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Integrator parameter KEY=VALUE (repeatable)
+    #[arg(long = "param", short = 'p', value_name = "KEY=VALUE")]
+    pub params: Vec<String>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Render a scene to an EXR (linear) or PNG (display) file
+    Render {
+        /// A built-in scene name or a .gltf/.glb file
+        scene: String,
+        #[command(flatten)]
+        args: RenderArgs,
+        /// Samples per pixel
+        #[arg(long, conflicts_with = "time")]
+        spp: Option<u64>,
+        /// Seconds of rendering instead of an spp count
+        #[arg(long)]
+        time: Option<f64>,
+        /// Output file: .exr or .png
+        #[arg(long, short = 'o')]
+        output: std::path::PathBuf,
+        /// Exposure in stops for PNG output
+        #[arg(long, default_value_t = 0.0)]
+        exposure: f32,
+        /// No progress bar
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Print RMSE, relMSE and MAPE of an image against a reference
+    Compare {
+        image: std::path::PathBuf,
+        reference: std::path::PathBuf,
+    },
+    /// Print what a scene contains, what was ignored; or list integrators and their parameters
+    Info {
+        /// A built-in scene name or a .gltf/.glb file
+        scene: Option<String>,
+        /// List the integrators and their parameters
+        #[arg(long)]
+        integrators: bool,
+    },
+}
+
+pub fn run() -> i32 {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        None => commands::render(
+            builtin::DEFAULT_SCENE,
+            &RenderArgs {
+                integrator: "mis".into(),
+                width: None,
+                height: None,
+                max_depth: None,
+                seed: 0,
+                threads: 0,
+                params: vec![],
+            },
+            Some(64),
+            None,
+            std::path::Path::new("cornell.png"),
+            0.0,
+            false,
+        ),
+        Some(Command::Render {
+            scene,
+            args,
+            spp,
+            time,
+            output,
+            exposure,
+            quiet,
+        }) => commands::render(&scene, &args, spp, time, &output, exposure, quiet),
+        Some(Command::Compare { image, reference }) => commands::compare(&image, &reference),
+        Some(Command::Info { scene, integrators }) => commands::info(scene.as_deref(), integrators),
+    };
+    match result {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("error: {e}");
+            1
+        }
+    }
+}

@@ -1,0 +1,307 @@
+//! The film: per-layer f64 sums, exact past millions of samples per pixel, in horizontal bands
+//! that render threads own one at a time (each band behind its own lock, so a snapshot never
+//! waits for more than one band's work). Layer 0 is the image; integrators add per-strategy
+//! layers after it. A sample with a NaN or infinite value in any layer is dropped whole and
+//! counted, never stored.
+//!
+//! Light-path methods splat into a [`SplatBuffer`] per thread, merged with
+//! [`Film::add_splats`]; splats are pre-scaled so that one pass of them weighs like one sample
+//! per pixel, which keeps a single divisor (the band's pass count) for every layer.
+
+use crate::Color;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Mutex, MutexGuard};
+
+/// Rows per band: small enough that cancelling or snapshotting waits little, large enough that
+/// a band is worth a task.
+pub const BAND_ROWS: u32 = 4;
+
+pub struct Band {
+    pub y0: u32,
+    pub rows: u32,
+    /// Pixel-major: for each pixel, every layer's RGB.
+    sums: Vec<f64>,
+    /// Σ x² of the image layer, per pixel and channel, for variance estimates.
+    squares: Vec<f64>,
+    /// Complete passes over this band.
+    pub passes: u64,
+}
+
+pub struct Film {
+    pub width: u32,
+    pub height: u32,
+    layers: Vec<String>,
+    bands: Vec<Mutex<Band>>,
+    dropped: AtomicU64,
+}
+
+/// Mean RGB values of one layer, row-major, y down.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LayerImage {
+    pub width: u32,
+    pub height: u32,
+    pub pixels: Vec<Color>,
+}
+
+impl LayerImage {
+    pub fn new(width: u32, height: u32) -> Self {
+        LayerImage {
+            width,
+            height,
+            pixels: vec![Color::ZERO; (width * height) as usize],
+        }
+    }
+
+    pub fn get(&self, x: u32, y: u32) -> Color {
+        self.pixels[(y * self.width + x) as usize]
+    }
+
+    pub fn mean(&self) -> Color {
+        let s: glam::DVec3 = self.pixels.iter().map(|c| c.as_dvec3()).sum();
+        (s / self.pixels.len().max(1) as f64).as_vec3()
+    }
+}
+
+impl Film {
+    pub fn new(width: u32, height: u32, layers: Vec<String>) -> Self {
+        assert!(!layers.is_empty(), "a film has at least the image layer");
+        let stride = layers.len() * 3;
+        let bands = (0..height.div_ceil(BAND_ROWS))
+            .map(|b| {
+                let y0 = b * BAND_ROWS;
+                let rows = BAND_ROWS.min(height - y0);
+                let n = (rows * width) as usize;
+                Mutex::new(Band {
+                    y0,
+                    rows,
+                    sums: vec![0.0; n * stride],
+                    squares: vec![0.0; n * 3],
+                    passes: 0,
+                })
+            })
+            .collect();
+        Film {
+            width,
+            height,
+            layers,
+            bands,
+            dropped: AtomicU64::new(0),
+        }
+    }
+
+    pub fn layer_names(&self) -> &[String] {
+        &self.layers
+    }
+
+    pub fn layer_index(&self, name: &str) -> Option<usize> {
+        self.layers.iter().position(|l| l == name)
+    }
+
+    pub fn band_count(&self) -> usize {
+        self.bands.len()
+    }
+
+    pub fn lock_band(&self, i: usize) -> MutexGuard<'_, Band> {
+        self.bands[i].lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Samples rejected for a NaN or infinite value.
+    pub fn dropped(&self) -> u64 {
+        self.dropped.load(Ordering::Relaxed)
+    }
+
+    pub fn count_dropped(&self, n: u64) {
+        if n > 0 {
+            self.dropped.fetch_add(n, Ordering::Relaxed);
+        }
+    }
+
+    /// Fewest passes over any band: the spp every pixel has.
+    pub fn min_passes(&self) -> u64 {
+        (0..self.bands.len()).map(|i| self.lock_band(i).passes).min().unwrap_or(0)
+    }
+
+    /// Mean of `layer` per pixel. Pixels of a band with no pass yet are black.
+    pub fn snapshot(&self, layer: usize) -> LayerImage {
+        let mut img = LayerImage::new(self.width, self.height);
+        let stride = self.layers.len() * 3;
+        for i in 0..self.bands.len() {
+            let band = self.lock_band(i);
+            if band.passes == 0 {
+                continue;
+            }
+            let inv = 1.0 / band.passes as f64;
+            let n = (band.rows * self.width) as usize;
+            let base = (band.y0 * self.width) as usize;
+            for p in 0..n {
+                let s = &band.sums[p * stride + layer * 3..p * stride + layer * 3 + 3];
+                img.pixels[base + p] =
+                    Color::new((s[0] * inv) as f32, (s[1] * inv) as f32, (s[2] * inv) as f32);
+            }
+        }
+        img
+    }
+
+    /// Per-pixel variance of the image layer's mean (sample variance / n), for error bars.
+    pub fn variance_of_mean(&self) -> LayerImage {
+        let mut img = LayerImage::new(self.width, self.height);
+        let stride = self.layers.len() * 3;
+        for i in 0..self.bands.len() {
+            let band = self.lock_band(i);
+            if band.passes < 2 {
+                continue;
+            }
+            let n_s = band.passes as f64;
+            let base = (band.y0 * self.width) as usize;
+            for p in 0..(band.rows * self.width) as usize {
+                let mut v = [0.0f32; 3];
+                for (c, vc) in v.iter_mut().enumerate() {
+                    let mean = band.sums[p * stride + c] / n_s;
+                    let var = (band.squares[p * 3 + c] / n_s - mean * mean).max(0.0) * n_s / (n_s - 1.0);
+                    *vc = (var / n_s) as f32;
+                }
+                img.pixels[base + p] = Color::from(v);
+            }
+        }
+        img
+    }
+
+    /// Adds a thread's splats to every band (splat values are already scaled, see module doc).
+    pub fn add_splats(&self, splats: &SplatBuffer) {
+        let stride = self.layers.len() * 3;
+        for i in 0..self.bands.len() {
+            let mut band = self.lock_band(i);
+            let base = (band.y0 * self.width) as usize;
+            let n = (band.rows * self.width) as usize;
+            for p in 0..n {
+                for (l, layer) in splats.layers.iter().enumerate() {
+                    let v = layer[base + p];
+                    if v != Color::ZERO {
+                        for c in 0..3 {
+                            band.sums[p * stride + l * 3 + c] += v[c] as f64;
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+impl Band {
+    /// Accumulates one sample (one value per layer) at pixel `p` of this band (row-major inside
+    /// the band). Returns false, storing nothing, if any value is NaN or infinite.
+    #[inline]
+    pub fn add_sample(&mut self, p: usize, values: &[Color]) -> bool {
+        if !values.iter().all(|v| v.is_finite()) {
+            return false;
+        }
+        let stride = values.len() * 3;
+        let s = &mut self.sums[p * stride..(p + 1) * stride];
+        for (l, v) in values.iter().enumerate() {
+            s[l * 3] += v.x as f64;
+            s[l * 3 + 1] += v.y as f64;
+            s[l * 3 + 2] += v.z as f64;
+        }
+        let q = &mut self.squares[p * 3..p * 3 + 3];
+        let v = values[0].as_dvec3();
+        q[0] += v.x * v.x;
+        q[1] += v.y * v.y;
+        q[2] += v.z * v.z;
+        true
+    }
+}
+
+/// One thread's splats from light paths, full image size, per layer.
+pub struct SplatBuffer {
+    pub width: u32,
+    pub height: u32,
+    pub layers: Vec<Vec<Color>>,
+    pub dropped: u64,
+}
+
+impl SplatBuffer {
+    pub fn new(width: u32, height: u32, layer_count: usize) -> Self {
+        SplatBuffer {
+            width,
+            height,
+            layers: vec![vec![Color::ZERO; (width * height) as usize]; layer_count],
+            dropped: 0,
+        }
+    }
+
+    /// Adds `value` to `layer` at pixel (x, y); non-finite values are dropped and counted.
+    #[inline]
+    pub fn splat(&mut self, layer: usize, x: u32, y: u32, value: Color) {
+        if !value.is_finite() {
+            self.dropped += 1;
+            return;
+        }
+        if x < self.width && y < self.height {
+            self.layers[layer][(y * self.width + x) as usize] += value;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn accumulates_means_and_rejects_non_finite_samples() {
+        let film = Film::new(3, 5, vec!["image".into(), "extra".into()]);
+        for b in 0..film.band_count() {
+            let mut band = film.lock_band(b);
+            let n = (band.rows * 3) as usize;
+            for p in 0..n {
+                assert!(band.add_sample(p, &[Color::ONE, Color::splat(2.0)]));
+                assert!(band.add_sample(p, &[Color::splat(3.0), Color::ZERO]));
+                assert!(!band.add_sample(p, &[Color::splat(f32::NAN), Color::ZERO]));
+                assert!(!band.add_sample(p, &[Color::ONE, Color::splat(f32::INFINITY)]));
+            }
+            band.passes += 2;
+        }
+        let img = film.snapshot(0);
+        assert!(img.pixels.iter().all(|&c| c == Color::splat(2.0)));
+        let extra = film.snapshot(1);
+        assert!(extra.pixels.iter().all(|&c| c == Color::ONE));
+        // Samples 1 and 3: sample variance 2, so variance of the mean 1.
+        let v = film.variance_of_mean();
+        assert!(v.pixels.iter().all(|c| (c.x - 1.0).abs() < 1e-6));
+    }
+
+    /// A million samples of one pixel: f64 sums keep the mean exact to far below f32 precision,
+    /// where a running f32 sum would have drifted by percent.
+    #[test]
+    fn a_million_samples_do_not_drift() {
+        let film = Film::new(1, 1, vec!["image".into()]);
+        let mut band = film.lock_band(0);
+        let mut f32_sum = 0.0f32;
+        let n = 1_000_000u64;
+        for i in 0..n {
+            let v = if i % 2 == 0 { 0.1 } else { 0.3 };
+            band.add_sample(0, &[Color::splat(v)]);
+            f32_sum += v;
+        }
+        band.passes = n;
+        drop(band);
+        let mean = film.snapshot(0).pixels[0].x;
+        assert!((mean - 0.2).abs() < 1e-6, "{mean}");
+        assert!((f32_sum / n as f32 - 0.2).abs() > 1e-4, "the naive sum would drift");
+    }
+
+    #[test]
+    fn splats_land_in_their_pixels() {
+        let film = Film::new(4, 6, vec!["image".into()]);
+        let mut s = SplatBuffer::new(4, 6, 1);
+        s.splat(0, 1, 5, Color::splat(4.0));
+        s.splat(0, 1, 5, Color::splat(f32::NAN));
+        for b in 0..film.band_count() {
+            film.lock_band(b).passes = 2;
+        }
+        film.add_splats(&s);
+        assert_eq!(s.dropped, 1);
+        let img = film.snapshot(0);
+        assert_eq!(img.get(1, 5), Color::splat(2.0));
+        assert_eq!(img.get(0, 0), Color::ZERO);
+    }
+}

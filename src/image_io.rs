@@ -1,0 +1,169 @@
+//! Image files: linear OpenEXR (float32 RGB) and display PNG (exposure, then the sRGB curve,
+//! clamped, 8 bits), chosen by extension. Writes go to a temporary file beside the target that
+//! is renamed over it once complete, so a failed or interrupted export never leaves a broken
+//! file nor destroys the previous one.
+
+use crate::film::LayerImage;
+use crate::Color;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug)]
+pub struct ImageError {
+    pub file: PathBuf,
+    pub message: String,
+}
+
+impl std::fmt::Display for ImageError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.file.display(), self.message)
+    }
+}
+
+impl std::error::Error for ImageError {}
+
+fn err(file: &Path, message: impl Into<String>) -> ImageError {
+    ImageError {
+        file: file.to_path_buf(),
+        message: message.into(),
+    }
+}
+
+/// The sRGB transfer curve (IEC 61966-2-1) of a linear value.
+#[inline]
+pub fn linear_to_srgb(v: f32) -> f32 {
+    if v <= 0.003_130_8 {
+        12.92 * v
+    } else {
+        1.055 * v.powf(1.0 / 2.4) - 0.055
+    }
+}
+
+/// The display mapping of `SCENES.md`: × 2^exposure, sRGB curve, clamp, 8 bits.
+pub fn to_display_rgba8(image: &LayerImage, exposure: f32) -> Vec<u8> {
+    let scale = exposure.exp2();
+    let mut out = Vec::with_capacity(image.pixels.len() * 4);
+    for c in &image.pixels {
+        for v in [c.x, c.y, c.z] {
+            let v = if v.is_finite() { v * scale } else { 0.0 };
+            out.push((linear_to_srgb(v.max(0.0)).clamp(0.0, 1.0) * 255.0 + 0.5) as u8);
+        }
+        out.push(255);
+    }
+    out
+}
+
+enum Format {
+    Exr,
+    Png,
+}
+
+fn format_of(path: &Path) -> Result<Format, ImageError> {
+    match path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).as_deref() {
+        Some("exr") => Ok(Format::Exr),
+        Some("png") => Ok(Format::Png),
+        _ => Err(err(path, "unknown image type: use .exr (linear) or .png (display)")),
+    }
+}
+
+/// Writes `image` as linear EXR or display PNG (with `exposure` stops), atomically.
+pub fn write_image(path: &Path, image: &LayerImage, exposure: f32) -> Result<(), ImageError> {
+    let format = format_of(path)?;
+    let bytes = encode(path, image, exposure, format)?;
+    write_atomically(path, &bytes)
+}
+
+fn encode(path: &Path, image: &LayerImage, exposure: f32, format: Format) -> Result<Vec<u8>, ImageError> {
+    let mut bytes = std::io::Cursor::new(Vec::new());
+    match format {
+        Format::Exr => {
+            let data: Vec<f32> = image
+                .pixels
+                .iter()
+                .flat_map(|c| {
+                    let c = if c.is_finite() { *c } else { Color::ZERO };
+                    [c.x, c.y, c.z]
+                })
+                .collect();
+            let buf = image::ImageBuffer::<image::Rgb<f32>, _>::from_raw(image.width, image.height, data)
+                .ok_or_else(|| err(path, "image data does not match its size"))?;
+            image::DynamicImage::ImageRgb32F(buf)
+                .write_to(&mut bytes, image::ImageFormat::OpenExr)
+                .map_err(|e| err(path, format!("cannot encode EXR: {e}")))?;
+        }
+        Format::Png => {
+            let rgba = to_display_rgba8(image, exposure);
+            let buf = image::RgbaImage::from_raw(image.width, image.height, rgba)
+                .ok_or_else(|| err(path, "image data does not match its size"))?;
+            image::DynamicImage::ImageRgba8(buf)
+                .to_rgb8()
+                .write_to(&mut bytes, image::ImageFormat::Png)
+                .map_err(|e| err(path, format!("cannot encode PNG: {e}")))?;
+        }
+    }
+    Ok(bytes.into_inner())
+}
+
+/// Writes `bytes` to a temporary sibling, syncs it, then renames it over `path`.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), ImageError> {
+    use std::io::Write;
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    if !dir.is_dir() {
+        return Err(err(path, format!("the folder {} does not exist", dir.display())));
+    }
+    let name = path.file_name().ok_or_else(|| err(path, "not a file name"))?;
+    let tmp = dir.join(format!(".{}.{}.tmp", name.to_string_lossy(), std::process::id()));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    result.map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        err(path, format!("cannot write: {e}"))
+    })
+}
+
+/// Reads a linear EXR (or any format the image crate knows, converted to linear float as is).
+pub fn read_image(path: &Path) -> Result<LayerImage, ImageError> {
+    let img = image::open(path).map_err(|e| err(path, format!("cannot read image: {e}")))?;
+    let rgb = img.to_rgb32f();
+    Ok(LayerImage {
+        width: rgb.width(),
+        height: rgb.height(),
+        pixels: rgb.pixels().map(|p| Color::new(p[0], p[1], p[2])).collect(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exr_round_trips_and_png_is_display_mapped() {
+        let dir = std::env::temp_dir().join(format!("bidirlab-io-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut img = LayerImage::new(3, 2);
+        img.pixels[1] = Color::new(0.25, 1.5, 1e4);
+        img.pixels[4] = Color::new(f32::NAN, 0.0, 0.0);
+        let exr = dir.join("a.exr");
+        write_image(&exr, &img, 0.0).unwrap();
+        let back = read_image(&exr).unwrap();
+        assert_eq!(back.pixels[1], img.pixels[1]);
+        assert_eq!(back.pixels[4], Color::ZERO, "no NaN is ever written");
+        let png = dir.join("a.png");
+        write_image(&png, &img, 1.0).unwrap();
+        let p = image::open(&png).unwrap().to_rgb8();
+        // 0.25 × 2¹ = 0.5 → sRGB 0.735 → 188.
+        assert_eq!(p.get_pixel(1, 0)[0], 188);
+        assert!(write_image(&dir.join("a.tiff"), &img, 0.0).is_err());
+        let e = write_image(&dir.join("missing/a.png"), &img, 0.0).unwrap_err();
+        assert!(e.to_string().contains("does not exist"));
+        // No temporary file is left behind.
+        let leftovers = std::fs::read_dir(&dir).unwrap().filter(|e| {
+            e.as_ref().unwrap().file_name().to_string_lossy().ends_with(".tmp")
+        });
+        assert_eq!(leftovers.count(), 0);
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}

@@ -1,0 +1,248 @@
+//! The forward path-tracing family, one random walk from the camera with three ways of
+//! finding light (Veach 1997, ch. 9; pbrt-v4 §13.1–13.4):
+//!
+//! - `naive`: emission counts only when a BSDF-sampled ray hits a light (delta lights are
+//!   therefore invisible to it).
+//! - `nee`: next event estimation. Direct light comes only from light samples; a BSDF-sampled
+//!   ray that hits a light after a non-specular bounce is discarded, while one seen directly or
+//!   through specular bounces (which light sampling cannot reach) still counts.
+//! - `mis`: both strategies at every non-specular vertex, combined by multiple importance
+//!   sampling with the balance or power heuristic (Veach eqs. 9.12, 9.13), or by fixed weights:
+//!   `fixed:W` gives the BSDF strategy W and light sampling 1 − W wherever both can produce a
+//!   path (W = 0.5 is the plain average; W = 0 and 1 keep one strategy only).
+//!
+//! `mis` also writes its strategies as layers: weighted (they sum to the image) and unweighted
+//! (the BSDF one alone is what `naive` computes, the light one alone what `nee` computes; each
+//! converges to the image on its own). Paths that only one strategy can make (lights seen
+//! directly or through specular chains, delta lights) have weight 1 in their strategy's layers.
+
+use super::params::{common_params, Heuristic, ParamKind, ParamSpec, ParamValues};
+use super::{Integrator, IntegratorInfo};
+use crate::bsdf::TransportMode;
+use crate::interaction::SurfaceInteraction;
+use crate::light::{pdf_li, sample_li};
+use crate::math::luminance;
+use crate::render::Tracer;
+use crate::sampler::{Sampler, SamplerKind};
+use crate::Color;
+use glam::Vec3;
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Strategy {
+    Naive,
+    Nee,
+    Mis(Heuristic),
+}
+
+pub struct PathTracer {
+    pub strategy: Strategy,
+    pub max_depth: u32,
+    pub rr_depth: u32,
+}
+
+/// Layer indices of `mis`.
+const IMAGE: usize = 0;
+const BSDF_WEIGHTED: usize = 1;
+const LIGHT_WEIGHTED: usize = 2;
+const BSDF_UNWEIGHTED: usize = 3;
+const LIGHT_UNWEIGHTED: usize = 4;
+
+fn heuristic_param() -> ParamSpec {
+    ParamSpec {
+        name: "heuristic",
+        kind: ParamKind::Heuristic,
+        default: "balance",
+        help: "how BSDF and light samples share a path: balance, power, or fixed:W (W to the BSDF strategy)",
+    }
+}
+
+pub static INTEGRATORS: [IntegratorInfo; 3] = [
+    IntegratorInfo {
+        name: "naive",
+        summary: "forward path tracing: light found only by BSDF-sampled rays hitting emitters",
+        params: common_params,
+        build: |p| Box::new(PathTracer::from_params(Strategy::Naive, p)),
+    },
+    IntegratorInfo {
+        name: "nee",
+        summary: "path tracing with next event estimation: direct light only from light samples",
+        params: common_params,
+        build: |p| Box::new(PathTracer::from_params(Strategy::Nee, p)),
+    },
+    IntegratorInfo {
+        name: "mis",
+        summary: "path tracing combining BSDF and light sampling by multiple importance sampling",
+        params: || {
+            let mut p = common_params();
+            p.push(heuristic_param());
+            p
+        },
+        build: |p| Box::new(PathTracer::from_params(Strategy::Mis(p.heuristic("heuristic")), p)),
+    },
+];
+
+impl PathTracer {
+    pub fn from_params(strategy: Strategy, p: &ParamValues) -> Self {
+        PathTracer {
+            strategy,
+            max_depth: p.int("max_depth").max(1) as u32,
+            rr_depth: p.int("rr_depth").max(1) as u32,
+        }
+    }
+
+    /// The weight of the strategy with density `pdf_this` against the other's `pdf_other`;
+    /// `this_is_bsdf` says which side of a fixed weight it takes.
+    #[inline]
+    fn mis_weight(h: Heuristic, pdf_this: f32, pdf_other: f32, this_is_bsdf: bool) -> f32 {
+        if pdf_other <= 0.0 {
+            return 1.0; // only this strategy can make the path
+        }
+        match h {
+            Heuristic::Balance => pdf_this / (pdf_this + pdf_other),
+            Heuristic::Power => {
+                // Scaled so that huge or tiny densities neither overflow nor underflow.
+                let r = pdf_other / pdf_this;
+                if r.is_finite() {
+                    1.0 / (1.0 + r * r)
+                } else {
+                    0.0
+                }
+            }
+            Heuristic::Fixed(w) => {
+                if this_is_bsdf {
+                    w
+                } else {
+                    1.0 - w
+                }
+            }
+        }
+    }
+}
+
+impl Integrator for PathTracer {
+    fn layers(&self) -> Vec<String> {
+        match self.strategy {
+            Strategy::Mis(_) => ["image", "weighted/bsdf", "weighted/light", "unweighted/bsdf", "unweighted/light"]
+                .map(String::from)
+                .to_vec(),
+            _ => vec!["image".to_string()],
+        }
+    }
+
+    fn radiance(&self, tracer: &mut Tracer, origin: Vec3, dir: Vec3, skip: u32, sampler: &mut Sampler, out: &mut [Color]) {
+        let scene = tracer.scene;
+        let layers = out.len() > 1;
+        let mut beta = Color::ONE;
+        let (mut origin, mut dir, mut skip) = (origin, dir, skip);
+        // The previous vertex, for the MIS weight of emission found by BSDF sampling.
+        let mut prev_specular = true;
+        let mut prev_pdf = 0.0f32;
+        let mut prev_p = origin;
+        let mut depth = 1u32; // segments of the path so far, counting the ray about to be traced
+        loop {
+            let Some(hit) = tracer.intersect(origin, dir, skip) else {
+                break;
+            };
+            let si = SurfaceInteraction::from_hit(scene, &hit);
+            let wo = -dir;
+            // Same dimension layout at every vertex, whichever branches run.
+            let u_light_select = sampler.next_1d();
+            let u_light = sampler.next_2d();
+            let u_lobe = sampler.next_1d();
+            let u_dir = sampler.next_2d();
+            let u_rr = sampler.next_1d();
+
+            // Emission found by the BSDF-sampled ray that reached this point.
+            let light_index = scene.triangle_light[hit.triangle as usize];
+            if light_index != u32::MAX && wo.dot(si.ng) > 0.0 {
+                let le = beta * scene.emission(hit.triangle, si.uv);
+                match self.strategy {
+                    Strategy::Naive => out[IMAGE] += le,
+                    Strategy::Nee => {
+                        if prev_specular {
+                            out[IMAGE] += le;
+                        }
+                    }
+                    Strategy::Mis(h) => {
+                        let w = if prev_specular {
+                            1.0
+                        } else {
+                            let pdf_light = pdf_li(scene, prev_p, hit.triangle, si.p);
+                            Self::mis_weight(h, prev_pdf, pdf_light, true)
+                        };
+                        out[IMAGE] += w * le;
+                        if layers {
+                            out[BSDF_WEIGHTED] += w * le;
+                            out[BSDF_UNWEIGHTED] += le;
+                            if prev_specular {
+                                out[LIGHT_UNWEIGHTED] += le;
+                            }
+                        }
+                    }
+                }
+            }
+            if depth >= self.max_depth {
+                break;
+            }
+
+            // Next event estimation: one light sample, a path one segment longer.
+            let connectable = !si.bsdf.is_delta();
+            if connectable && self.strategy != Strategy::Naive {
+                if let Some(ls) = sample_li(scene, si.p, u_light_select, u_light) {
+                    let f = si.eval_cos(wo, ls.wi, TransportMode::Radiance);
+                    if f.max_element() > 0.0 && ls.li.max_element() > 0.0 && ls.pdf > 0.0 {
+                        let from = si.spawn_origin(ls.wi);
+                        if !tracer.occluded(from, ls.point, hit.triangle, ls.triangle) {
+                            let contribution = beta * f * ls.li / ls.pdf;
+                            match self.strategy {
+                                Strategy::Mis(h) => {
+                                    let w = if ls.delta {
+                                        1.0
+                                    } else {
+                                        Self::mis_weight(h, ls.pdf, si.pdf(wo, ls.wi), false)
+                                    };
+                                    out[IMAGE] += w * contribution;
+                                    if layers {
+                                        out[LIGHT_WEIGHTED] += w * contribution;
+                                        out[LIGHT_UNWEIGHTED] += contribution;
+                                    }
+                                }
+                                _ => out[IMAGE] += contribution,
+                            }
+                        }
+                    }
+                }
+            }
+
+            // Continue the walk by sampling the BSDF.
+            let Some(s) = si.sample(wo, u_lobe, u_dir, TransportMode::Radiance) else {
+                break;
+            };
+            beta *= s.weight;
+            prev_specular = s.delta;
+            prev_pdf = s.pdf;
+            prev_p = si.p;
+            origin = si.spawn_origin(s.wi);
+            dir = s.wi;
+            skip = hit.triangle;
+            depth += 1;
+
+            // Russian roulette (pbrt-v4 §13.1.5): survive with probability min(max β, 0.95).
+            if depth > self.rr_depth {
+                let survive = beta.max_element().min(0.95);
+                if u_rr >= survive {
+                    break;
+                }
+                beta /= survive;
+            }
+            if !(luminance(beta) > 0.0) {
+                break;
+            }
+        }
+    }
+}
+
+/// The sampler a parameter set asks for.
+pub fn sampler_kind(p: &ParamValues) -> SamplerKind {
+    SamplerKind::parse(p.get("sampler")).unwrap_or(SamplerKind::Sobol)
+}

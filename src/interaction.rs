@@ -1,0 +1,130 @@
+//! A surface point reached by a ray: position, geometric and shading frames, texture
+//! coordinate and BSDF, with the world-space BSDF queries every integrator shares.
+//!
+//! Shading normals are handled as Veach describes (thesis §5.3): the lobes are evaluated in the
+//! shading frame; a pair of directions whose sidedness differs between the geometric and the
+//! shading normal is rejected (no light leaks through the true surface); and light paths carry
+//! the adjoint correction |ωo·ns||ωi·ng| / (|ωo·ng||ωi·ns|) (eq. 5.19).
+
+use crate::accel::{offset_origin, Hit};
+use crate::bsdf::{Bsdf, TransportMode};
+use crate::math::Frame;
+use crate::scene::Scene;
+use crate::Color;
+use glam::{Vec2, Vec3};
+
+#[derive(Clone, Copy, Debug)]
+pub struct SurfaceInteraction {
+    pub p: Vec3,
+    /// Unit geometric normal on the front (counter-clockwise) side.
+    pub ng: Vec3,
+    /// Shading frame: z is the interpolated normal, turned to `ng`'s side.
+    pub shading: Frame,
+    pub uv: Vec2,
+    pub triangle: u32,
+    pub bsdf: Bsdf,
+}
+
+/// A sampled continuation direction in world space.
+#[derive(Clone, Copy, Debug)]
+pub struct ScatterSample {
+    pub wi: Vec3,
+    /// f·|cos θi|/pdf, with the adjoint shading-normal correction on light paths.
+    pub weight: Color,
+    pub pdf: f32,
+    pub delta: bool,
+}
+
+impl SurfaceInteraction {
+    #[inline]
+    pub fn from_hit(scene: &Scene, hit: &Hit) -> Self {
+        let tri = &scene.triangles[hit.triangle as usize];
+        let b0 = 1.0 - hit.b1 - hit.b2;
+        let p = tri.p[0] * b0 + tri.p[1] * hit.b1 + tri.p[2] * hit.b2;
+        let ng = tri.cross().normalize();
+        let mut ns = (tri.n[0] * b0 + tri.n[1] * hit.b1 + tri.n[2] * hit.b2).normalize_or_zero();
+        if ns == Vec3::ZERO || !ns.is_finite() {
+            ns = ng;
+        } else if ns.dot(ng) < 0.0 {
+            ns = -ns;
+        }
+        let uv = tri.uv[0] * b0 + tri.uv[1] * hit.b1 + tri.uv[2] * hit.b2;
+        let material = &scene.materials[tri.material as usize];
+        SurfaceInteraction {
+            p,
+            ng,
+            shading: Frame::from_normal(ns),
+            uv,
+            triangle: hit.triangle,
+            bsdf: material.bsdf(uv, &scene.textures),
+        }
+    }
+
+    /// Origin for a ray leaving this point along `dir`.
+    #[inline]
+    pub fn spawn_origin(&self, dir: Vec3) -> Vec3 {
+        offset_origin(self.p, self.ng, dir)
+    }
+
+    /// True when `wo` and `wi` are on the same side of both normals or opposite sides of both.
+    #[inline]
+    fn sides_agree(&self, wo: Vec3, wi: Vec3) -> bool {
+        let ns = self.shading.z;
+        (wo.dot(self.ng) * wi.dot(self.ng) > 0.0) == (wo.dot(ns) * wi.dot(ns) > 0.0)
+    }
+
+    #[inline]
+    fn adjoint_correction(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> f32 {
+        match mode {
+            TransportMode::Radiance => 1.0,
+            TransportMode::Importance => {
+                let ns = self.shading.z;
+                let den = wo.dot(self.ng).abs() * wi.dot(ns).abs();
+                if den == 0.0 {
+                    0.0
+                } else {
+                    wo.dot(ns).abs() * wi.dot(self.ng).abs() / den
+                }
+            }
+        }
+    }
+
+    /// f(wo, wi)·|cos θi| (shading cosine), world directions, both pointing away from the surface.
+    #[inline]
+    pub fn eval_cos(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> Color {
+        if !self.sides_agree(wo, wi) {
+            return Color::ZERO;
+        }
+        let (lo, li) = (self.shading.to_local(wo), self.shading.to_local(wi));
+        self.bsdf.eval(lo, li) * (li.z.abs() * self.adjoint_correction(wo, wi, mode))
+    }
+
+    /// Solid-angle density of sampling `wi` given `wo`.
+    #[inline]
+    pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
+        if !self.sides_agree(wo, wi) {
+            return 0.0;
+        }
+        self.bsdf.pdf(self.shading.to_local(wo), self.shading.to_local(wi))
+    }
+
+    #[inline]
+    pub fn sample(&self, wo: Vec3, u1: f32, u2: Vec2, mode: TransportMode) -> Option<ScatterSample> {
+        let lo = self.shading.to_local(wo);
+        let s = self.bsdf.sample(lo, u1, u2, mode)?;
+        let wi = self.shading.to_world(s.wi);
+        if !self.sides_agree(wo, wi) {
+            return None;
+        }
+        let weight = s.weight() * self.adjoint_correction(wo, wi, mode);
+        if !(weight.max_element() > 0.0) {
+            return None;
+        }
+        Some(ScatterSample {
+            wi,
+            weight,
+            pdf: s.pdf,
+            delta: s.delta,
+        })
+    }
+}

@@ -1,0 +1,288 @@
+//! Emitters: one-sided emissive triangles, and the punctual lights of KHR_lights_punctual
+//! (point, spot, directional), which are delta lights: they can be connected to, never hit.
+//!
+//! A light is chosen in proportion to its power ([`LightSampler`]); a point on an emissive
+//! triangle uniformly by area. [`sample_li`] samples a light towards a receiving point and
+//! [`pdf_li`] gives the same strategy's density for a direction found by BSDF sampling, as MIS
+//! needs; both are solid-angle densities that include the light-selection probability.
+
+mod distribution;
+
+pub use distribution::Distribution1D;
+
+use crate::math::{luminance, square_to_triangle, Frame};
+use crate::scene::{Material, PunctualLight, Scene, Texture, Triangle};
+use crate::Color;
+use glam::{Vec2, Vec3};
+use std::f32::consts::PI;
+
+#[derive(Clone, Debug)]
+pub enum Light {
+    /// Emissive triangle `triangle`, emitting towards its counter-clockwise normal.
+    Area { triangle: u32, area: f32, normal: Vec3 },
+    /// Radiant intensity in W/sr.
+    Point { position: Vec3, intensity: Color },
+    /// glTF spot: intensity times the smooth cone falloff between the inner and outer angles.
+    Spot {
+        position: Vec3,
+        frame: Frame,
+        intensity: Color,
+        cos_inner: f32,
+        cos_outer: f32,
+    },
+    /// Irradiance in W/m² perpendicular to `direction` (the way the light travels).
+    Directional { direction: Vec3, irradiance: Color },
+}
+
+impl Light {
+    pub fn is_delta(&self) -> bool {
+        !matches!(self, Light::Area { .. })
+    }
+
+    /// Emitted power (luminance of W), the light-selection weight. `radius` bounds the scene,
+    /// so that a directional light's power is what crosses the scene's disk.
+    pub fn power(&self, scene_radius: f32, emission: Color) -> f32 {
+        match self {
+            // ∫∫ Le cos θ dω dA = π Le A for a one-sided Lambertian emitter.
+            Light::Area { area, .. } => PI * area * luminance(emission),
+            Light::Point { intensity, .. } => 4.0 * PI * luminance(*intensity),
+            Light::Spot {
+                intensity,
+                cos_inner,
+                cos_outer,
+                ..
+            } => 2.0 * PI * (1.0 - 0.5 * (cos_inner + cos_outer)) * luminance(*intensity),
+            Light::Directional { irradiance, .. } => {
+                PI * scene_radius * scene_radius * luminance(*irradiance)
+            }
+        }
+    }
+}
+
+/// glTF's spot falloff: the square of a linear ramp in cos θ between the outer and inner
+/// cone (KHR_lights_punctual, "Inner and Outer Cone Angles").
+#[inline]
+pub fn spot_falloff(cos_theta: f32, cos_inner: f32, cos_outer: f32) -> f32 {
+    let scale = 1.0 / (cos_inner - cos_outer).max(0.001);
+    let a = ((cos_theta - cos_outer) * scale).clamp(0.0, 1.0);
+    a * a
+}
+
+/// Builds the light list: one area light per emissive triangle of non-zero area, then the
+/// punctual lights. Returns the lights and, per triangle, its light index (or `u32::MAX`).
+pub fn collect_lights(
+    triangles: &[Triangle],
+    materials: &[Material],
+    _textures: &[Texture],
+    punctual: &[PunctualLight],
+) -> (Vec<Light>, Vec<u32>) {
+    let mut lights = Vec::new();
+    let mut triangle_light = vec![u32::MAX; triangles.len()];
+    for (i, t) in triangles.iter().enumerate() {
+        if !materials[t.material as usize].is_emissive() {
+            continue;
+        }
+        let c = t.cross();
+        let area = 0.5 * c.length();
+        if !(area > 0.0 && area.is_finite()) {
+            continue;
+        }
+        triangle_light[i] = lights.len() as u32;
+        lights.push(Light::Area {
+            triangle: i as u32,
+            area,
+            normal: c.normalize(),
+        });
+    }
+    for p in punctual {
+        lights.push(match *p {
+            PunctualLight::Point {
+                position,
+                intensity,
+            } => Light::Point {
+                position,
+                intensity,
+            },
+            PunctualLight::Spot {
+                position,
+                direction,
+                intensity,
+                inner_cone,
+                outer_cone,
+            } => Light::Spot {
+                position,
+                frame: Frame::from_normal(direction.normalize()),
+                intensity,
+                cos_inner: inner_cone.cos(),
+                cos_outer: outer_cone.cos(),
+            },
+            PunctualLight::Directional {
+                direction,
+                irradiance,
+            } => Light::Directional {
+                direction: direction.normalize(),
+                irradiance,
+            },
+        });
+    }
+    (lights, triangle_light)
+}
+
+/// Chooses lights in proportion to power.
+pub struct LightSampler {
+    distribution: Distribution1D,
+}
+
+impl LightSampler {
+    /// `powers[i]` is light i's emitted power ([`Light::power`]).
+    pub fn new(powers: &[f32]) -> Self {
+        LightSampler {
+            distribution: Distribution1D::new(powers),
+        }
+    }
+
+    /// Picks a light: (index, probability).
+    #[inline]
+    pub fn sample(&self, u: f32) -> Option<(usize, f32)> {
+        self.distribution.sample(u)
+    }
+
+    #[inline]
+    pub fn pmf(&self, light: usize) -> f32 {
+        self.distribution.pmf(light)
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.distribution.is_empty()
+    }
+}
+
+/// A light sample towards a receiving point.
+#[derive(Clone, Copy, Debug)]
+pub struct LightSample {
+    /// Incident radiance (area lights) or intensity/r² (point and spot) or irradiance
+    /// (directional) arriving along `wi`, before visibility.
+    pub li: Color,
+    /// Unit direction from the receiver towards the light.
+    pub wi: Vec3,
+    /// The sampled point on the light (for directional lights: a point beyond the scene).
+    pub point: Vec3,
+    pub distance: f32,
+    /// Solid-angle density including the selection probability; for delta lights, the
+    /// selection probability alone.
+    pub pdf: f32,
+    pub delta: bool,
+    /// The light's triangle, for the shadow ray to skip (`u32::MAX` for punctual lights).
+    pub triangle: u32,
+}
+
+/// Samples a light and a point on it as seen from `p` (pbrt-v4 §12.2).
+#[inline]
+pub fn sample_li(scene: &Scene, p: Vec3, u_select: f32, u: Vec2) -> Option<LightSample> {
+    let (index, pmf) = scene.light_sampler.sample(u_select)?;
+    match scene.lights[index] {
+        Light::Area {
+            triangle,
+            area,
+            normal,
+        } => {
+            let t = &scene.triangles[triangle as usize];
+            let b = square_to_triangle(u);
+            let b0 = 1.0 - b.x - b.y;
+            let q = t.p[0] * b0 + t.p[1] * b.x + t.p[2] * b.y;
+            let d = q - p;
+            let dist2 = d.length_squared();
+            if !(dist2 > 0.0) {
+                return None;
+            }
+            let distance = dist2.sqrt();
+            let wi = d / distance;
+            let cos_light = -wi.dot(normal);
+            if cos_light <= 0.0 {
+                return None; // the back of a one-sided emitter
+            }
+            let uv = t.uv[0] * b0 + t.uv[1] * b.x + t.uv[2] * b.y;
+            Some(LightSample {
+                li: scene.emission(triangle, uv),
+                wi,
+                point: q,
+                distance,
+                pdf: pmf * dist2 / (cos_light * area),
+                delta: false,
+                triangle,
+            })
+        }
+        Light::Point {
+            position,
+            intensity,
+        } => point_sample(p, position, intensity, pmf),
+        Light::Spot {
+            position,
+            frame,
+            intensity,
+            cos_inner,
+            cos_outer,
+        } => {
+            let mut s = point_sample(p, position, intensity, pmf)?;
+            s.li *= spot_falloff((-s.wi).dot(frame.z), cos_inner, cos_outer);
+            Some(s)
+        }
+        Light::Directional {
+            direction,
+            irradiance,
+        } => {
+            let (_, radius) = scene.bounding_sphere();
+            let distance = 2.0 * radius + (p - scene.bounding_sphere().0).length();
+            Some(LightSample {
+                li: irradiance,
+                wi: -direction,
+                point: p - direction * distance,
+                distance,
+                pdf: pmf,
+                delta: true,
+                triangle: u32::MAX,
+            })
+        }
+    }
+}
+
+#[inline]
+fn point_sample(p: Vec3, position: Vec3, intensity: Color, pmf: f32) -> Option<LightSample> {
+    let d = position - p;
+    let dist2 = d.length_squared();
+    if !(dist2 > 0.0) {
+        return None;
+    }
+    let distance = dist2.sqrt();
+    Some(LightSample {
+        li: intensity / dist2,
+        wi: d / distance,
+        point: position,
+        distance,
+        pdf: pmf,
+        delta: true,
+        triangle: u32::MAX,
+    })
+}
+
+/// The density with which [`sample_li`] from `p` would have produced the point `q` on emissive
+/// triangle `triangle` (solid angle at `p`, selection included): the light strategy's pdf for
+/// a direction found by BSDF sampling.
+#[inline]
+pub fn pdf_li(scene: &Scene, p: Vec3, triangle: u32, q: Vec3) -> f32 {
+    let index = scene.triangle_light[triangle as usize];
+    if index == u32::MAX {
+        return 0.0;
+    }
+    if let Light::Area { area, normal, .. } = scene.lights[index as usize] {
+        let d = q - p;
+        let dist2 = d.length_squared();
+        let cos_light = -d.dot(normal) / dist2.sqrt();
+        if cos_light <= 0.0 {
+            return 0.0;
+        }
+        scene.light_sampler.pmf(index as usize) * dist2 / (cos_light * area)
+    } else {
+        0.0
+    }
+}

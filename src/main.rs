@@ -1,0 +1,7 @@
+//! The `bidirlab` command: argument parsing only; each subcommand lives in `cli/`.
+
+mod cli;
+
+fn main() {
+    std::process::exit(cli::run());
+}

@@ -1,0 +1,304 @@
+//! Sample streams that depend only on (seed, pixel, sample index, dimension), never on which
+//! thread draws them, so a render is reproducible whatever the thread count.
+//!
+//! Two kinds:
+//! - `independent`: a PCG32 stream (O'Neill 2014) seeded from a hash of (seed, pixel, index).
+//! - `sobol`: Owen-scrambled Sobol points, padded two dimensions at a time, with the sample index
+//!   shuffled per pixel and per dimension pair (Burley, "Practical Hash-based Owen Scrambling",
+//!   JCGT 2020). Every prefix of 2^k samples of a pixel is then a (0, k, 2)-net in each pair.
+
+use glam::Vec2;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SamplerKind {
+    Independent,
+    Sobol,
+}
+
+impl SamplerKind {
+    pub const NAMES: [&'static str; 2] = ["independent", "sobol"];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            SamplerKind::Independent => "independent",
+            SamplerKind::Sobol => "sobol",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "independent" => Some(SamplerKind::Independent),
+            "sobol" => Some(SamplerKind::Sobol),
+            _ => None,
+        }
+    }
+}
+
+/// The per-sample stream handed to an integrator.
+pub struct Sampler {
+    kind: SamplerKind,
+    pcg: Pcg32,
+    /// Hash of (seed, pixel) for the Sobol scrambles.
+    pixel_hash: u32,
+    index: u32,
+    dimension: u32,
+}
+
+impl Sampler {
+    /// The stream of sample `index` of pixel `pixel` (a linear pixel id, or any other stable id
+    /// such as a light-path number) under `seed`.
+    #[inline]
+    pub fn new(kind: SamplerKind, seed: u64, pixel: u64, index: u64) -> Self {
+        let pixel_hash = mix64(seed ^ mix64(pixel.wrapping_add(0x9E37_79B9_7F4A_7C15))) as u32;
+        let stream = mix64(seed.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ pixel);
+        Sampler {
+            kind,
+            pcg: Pcg32::new(mix64(stream ^ index.wrapping_mul(0xD1B5_4A32_D192_ED03)), stream),
+            pixel_hash,
+            index: index as u32,
+            dimension: 0,
+        }
+    }
+
+    #[inline]
+    pub fn next_1d(&mut self) -> f32 {
+        match self.kind {
+            SamplerKind::Independent => self.pcg.next_f32(),
+            SamplerKind::Sobol => {
+                let d = self.dimension;
+                self.dimension += 1;
+                let hash = hash_u32(self.pixel_hash ^ d.wrapping_mul(0x68E3_1DA4));
+                let i = nested_uniform_scramble(self.index, hash);
+                let x = nested_uniform_scramble(sobol(i, 0), hash_u32(hash ^ 0x0B5D_4E37));
+                to_unit_f32(x)
+            }
+        }
+    }
+
+    #[inline]
+    pub fn next_2d(&mut self) -> Vec2 {
+        match self.kind {
+            SamplerKind::Independent => Vec2::new(self.pcg.next_f32(), self.pcg.next_f32()),
+            SamplerKind::Sobol => {
+                let d = self.dimension;
+                self.dimension += 2;
+                let hash = hash_u32(self.pixel_hash ^ d.wrapping_mul(0x68E3_1DA4));
+                let i = nested_uniform_scramble(self.index, hash);
+                let x = nested_uniform_scramble(sobol(i, 0), hash_u32(hash ^ 0x0B5D_4E37));
+                let y = nested_uniform_scramble(sobol(i, 1), hash_u32(hash ^ 0x3C6E_F372));
+                Vec2::new(to_unit_f32(x), to_unit_f32(y))
+            }
+        }
+    }
+}
+
+/// Largest f32 below one: keeps `u * n` strictly below `n` when picking among n items.
+pub const ONE_MINUS_EPSILON: f32 = 1.0 - f32::EPSILON / 2.0;
+
+#[inline]
+fn to_unit_f32(x: u32) -> f32 {
+    ((x >> 8) as f32 * (1.0 / (1u32 << 24) as f32)).min(ONE_MINUS_EPSILON)
+}
+
+/// PCG32 (XSH-RR output of a 64-bit LCG), O'Neill, "PCG: A Family of Simple Fast
+/// Space-Efficient Statistically Good Algorithms for Random Number Generation" (2014).
+#[derive(Clone, Debug)]
+pub struct Pcg32 {
+    state: u64,
+    inc: u64,
+}
+
+impl Pcg32 {
+    pub fn new(seed: u64, stream: u64) -> Self {
+        let mut rng = Pcg32 {
+            state: 0,
+            inc: (stream << 1) | 1,
+        };
+        rng.next_u32();
+        rng.state = rng.state.wrapping_add(seed);
+        rng.next_u32();
+        rng
+    }
+
+    #[inline]
+    pub fn next_u32(&mut self) -> u32 {
+        let old = self.state;
+        self.state = old
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(self.inc);
+        let xorshifted = (((old >> 18) ^ old) >> 27) as u32;
+        let rot = (old >> 59) as u32;
+        xorshifted.rotate_right(rot)
+    }
+
+    #[inline]
+    pub fn next_f32(&mut self) -> f32 {
+        to_unit_f32(self.next_u32())
+    }
+}
+
+/// SplitMix64's finaliser: a good 64-bit mixing function.
+#[inline]
+pub fn mix64(mut z: u64) -> u64 {
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// A 32-bit integer hash (the "lowbias32" of Wellons' hash prospector).
+#[inline]
+fn hash_u32(mut x: u32) -> u32 {
+    x ^= x >> 16;
+    x = x.wrapping_mul(0x7FEB_352D);
+    x ^= x >> 15;
+    x = x.wrapping_mul(0x846C_A68B);
+    x ^ (x >> 16)
+}
+
+/// Sobol's second dimension, from the primitive polynomial x + 1 with m_1 = 1 (so
+/// m_k = m_{k−1} ⊕ 2 m_{k−1}: the Pascal matrix mod 2), as direction numbers v_k: bit k of the
+/// index toggles v_k. The first dimension is van der Corput, i.e. bit reversal.
+const fn sobol1_directions() -> [u32; 32] {
+    let mut v = [0u32; 32];
+    let mut m: u32 = 1;
+    let mut k = 0;
+    while k < 32 {
+        v[k] = m << (31 - k);
+        m ^= m << 1;
+        k += 1;
+    }
+    v
+}
+
+/// The second dimension's matrix–vector product by bytes: table j holds the XOR of the
+/// directions of every bit pattern of index byte j, so a point costs four lookups.
+const SOBOL1_BYTES: [[u32; 256]; 4] = {
+    let v = sobol1_directions();
+    let mut t = [[0u32; 256]; 4];
+    let mut j = 0;
+    while j < 4 {
+        let mut b = 0;
+        while b < 256 {
+            let mut x = 0u32;
+            let mut k = 0;
+            while k < 8 {
+                if b & (1 << k) != 0 {
+                    x ^= v[8 * j + k];
+                }
+                k += 1;
+            }
+            t[j][b] = x;
+            b += 1;
+        }
+        j += 1;
+    }
+    t
+};
+
+#[inline]
+fn sobol(index: u32, dim: usize) -> u32 {
+    if dim == 0 {
+        index.reverse_bits()
+    } else {
+        let b = index.to_le_bytes();
+        SOBOL1_BYTES[0][b[0] as usize]
+            ^ SOBOL1_BYTES[1][b[1] as usize]
+            ^ SOBOL1_BYTES[2][b[2] as usize]
+            ^ SOBOL1_BYTES[3][b[3] as usize]
+    }
+}
+
+/// Owen scrambling of a 32-bit fixed-point value through Laine–Karras style hashing on the
+/// bit-reversed value (Burley 2020, listing 2, with Vegdahl's improved constants).
+#[inline]
+fn nested_uniform_scramble(x: u32, seed: u32) -> u32 {
+    let mut x = x.reverse_bits();
+    x ^= x.wrapping_mul(0x3D20_ADEA);
+    x = x.wrapping_add(seed);
+    x = x.wrapping_mul((seed >> 16) | 1);
+    x ^= x.wrapping_mul(0x0552_6C56);
+    x ^= x.wrapping_mul(0x53A2_2864);
+    x.reverse_bits()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn byte_tables_match_the_bitwise_product() {
+        let v = sobol1_directions();
+        for i in [0u32, 1, 2, 3, 255, 256, 0xDEAD_BEEF, u32::MAX] {
+            let mut x = 0;
+            for (k, d) in v.iter().enumerate() {
+                if i & (1 << k) != 0 {
+                    x ^= d;
+                }
+            }
+            assert_eq!(sobol(i, 1), x);
+        }
+        // The well-known start of Sobol's second dimension: 0, 1/2, 3/4, 1/4, 3/8, 7/8.
+        let first: Vec<f64> = (0..6).map(|i| sobol(i, 1) as f64 / 4294967296.0).collect();
+        assert_eq!(first, vec![0.0, 0.5, 0.75, 0.25, 0.375, 0.875]);
+    }
+
+    #[test]
+    fn streams_are_deterministic() {
+        for kind in [SamplerKind::Independent, SamplerKind::Sobol] {
+            let mut a = Sampler::new(kind, 5, 1234, 17);
+            let mut b = Sampler::new(kind, 5, 1234, 17);
+            for _ in 0..10 {
+                assert_eq!(a.next_2d(), b.next_2d());
+                assert_eq!(a.next_1d(), b.next_1d());
+            }
+            let mut c = Sampler::new(kind, 6, 1234, 17);
+            assert_ne!(Sampler::new(kind, 5, 1234, 17).next_2d(), c.next_2d());
+        }
+    }
+
+    /// The first 2^k scrambled Sobol points of a pixel must put exactly one point in each of the
+    /// 2^k elementary intervals of every shape (a (0,k,2)-net): that is what makes it low-discrepancy.
+    #[test]
+    fn sobol_prefixes_are_nets() {
+        let k = 6u32;
+        let n = 1usize << k;
+        for pixel in [0u64, 99, 4096] {
+            let pts: Vec<Vec2> = (0..n as u64)
+                .map(|i| {
+                    let mut s = Sampler::new(SamplerKind::Sobol, 1, pixel, i);
+                    s.next_1d();
+                    s.next_2d()
+                })
+                .collect();
+            for bx in 0..=k {
+                let (nx, ny) = (1usize << bx, 1usize << (k - bx));
+                let mut cells = vec![0u32; n];
+                for p in &pts {
+                    let cx = ((p.x * nx as f32) as usize).min(nx - 1);
+                    let cy = ((p.y * ny as f32) as usize).min(ny - 1);
+                    cells[cy * nx + cx] += 1;
+                }
+                assert!(cells.iter().all(|&c| c == 1), "pixel {pixel}, shape {nx}x{ny}");
+            }
+        }
+    }
+
+    #[test]
+    fn sobol_and_independent_have_uniform_means() {
+        for kind in [SamplerKind::Independent, SamplerKind::Sobol] {
+            let n = 4096;
+            let mut sum = [0.0f64; 3];
+            for i in 0..n {
+                let mut s = Sampler::new(kind, 9, 3, i);
+                let a = s.next_1d();
+                let b = s.next_2d();
+                sum[0] += a as f64;
+                sum[1] += b.x as f64;
+                sum[2] += b.y as f64;
+            }
+            for s in sum {
+                assert!((s / n as f64 - 0.5).abs() < 0.02, "{kind:?}: {}", s / n as f64);
+            }
+        }
+    }
+}

@@ -1,0 +1,296 @@
+//! The progressive render session the viewer and the command line drive: it renders pass after
+//! pass on a background thread (bands spread over its own thread pool), reports statistics,
+//! hands out snapshots of any layer at any time, and stops or restarts within one band's work.
+
+use crate::camera::Camera;
+use crate::film::{Film, LayerImage};
+use crate::integrators;
+use crate::integrators::path::sampler_kind;
+use crate::render::{render_pass, PassContext, PassTotals};
+use crate::scene::Scene;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct RenderSettings {
+    pub integrator: String,
+    /// `--param KEY=VALUE` pairs; validated against the integrator's declaration.
+    pub params: Vec<(String, String)>,
+    pub width: u32,
+    pub height: u32,
+    pub seed: u64,
+    /// Render threads; 0 means one per core.
+    pub threads: usize,
+    /// Overrides the scene's camera (the viewer's moved camera).
+    pub camera: Option<Camera>,
+    pub spp_limit: Option<u64>,
+    /// Seconds of rendering (paused time excluded).
+    pub time_limit: Option<f64>,
+}
+
+impl RenderSettings {
+    pub fn new(integrator: &str, width: u32, height: u32) -> Self {
+        RenderSettings {
+            integrator: integrator.to_string(),
+            params: Vec::new(),
+            width,
+            height,
+            seed: 0,
+            threads: 0,
+            camera: None,
+            spp_limit: None,
+            time_limit: None,
+        }
+    }
+
+    pub fn with_param(mut self, key: &str, value: &str) -> Self {
+        self.params.retain(|(k, _)| k != key);
+        self.params.push((key.to_string(), value.to_string()));
+        self
+    }
+}
+
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Stats {
+    pub integrator: String,
+    /// Samples per pixel every pixel has.
+    pub spp: u64,
+    /// Seconds spent rendering (paused time excluded).
+    pub elapsed: f64,
+    pub samples: u64,
+    pub closest_rays: u64,
+    pub shadow_rays: u64,
+    /// Samples rejected for a NaN or infinite value.
+    pub dropped: u64,
+    pub paused: bool,
+    /// The spp or time limit was reached.
+    pub finished: bool,
+}
+
+impl Stats {
+    pub fn samples_per_second(&self) -> f64 {
+        if self.elapsed > 0.0 {
+            self.samples as f64 / self.elapsed
+        } else {
+            0.0
+        }
+    }
+
+    pub fn rays_per_second(&self) -> f64 {
+        if self.elapsed > 0.0 {
+            (self.closest_rays + self.shadow_rays) as f64 / self.elapsed
+        } else {
+            0.0
+        }
+    }
+}
+
+struct RunState {
+    cancel: AtomicBool,
+    paused: AtomicBool,
+    finished: AtomicBool,
+    elapsed_nanos: AtomicU64,
+    totals: PassTotals,
+}
+
+struct Run {
+    settings: RenderSettings,
+    film: Arc<Film>,
+    state: Arc<RunState>,
+    thread: Option<JoinHandle<()>>,
+}
+
+pub struct RenderSession {
+    scene: Arc<Scene>,
+    pool: Arc<rayon::ThreadPool>,
+    pool_threads: usize,
+    run: Run,
+}
+
+fn make_pool(threads: usize) -> Result<Arc<rayon::ThreadPool>, String> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .thread_name(|i| format!("bidirlab-render-{i}"))
+        .build()
+        .map(Arc::new)
+        .map_err(|e| format!("cannot start render threads: {e}"))
+}
+
+impl RenderSession {
+    /// Validates the settings and starts rendering at once.
+    pub fn new(scene: Arc<Scene>, settings: RenderSettings) -> Result<Self, String> {
+        let pool_threads = settings.threads;
+        let pool = make_pool(pool_threads)?;
+        let run = Self::start_run(&scene, &pool, settings)?;
+        Ok(RenderSession {
+            scene,
+            pool,
+            pool_threads,
+            run,
+        })
+    }
+
+    fn start_run(scene: &Arc<Scene>, pool: &Arc<rayon::ThreadPool>, settings: RenderSettings) -> Result<Run, String> {
+        if settings.width == 0 || settings.height == 0 || settings.width > 16384 || settings.height > 16384 {
+            return Err(format!("image size {}×{} must be within 1..16384", settings.width, settings.height));
+        }
+        let (integrator, values) = integrators::create(&settings.integrator, &settings.params)?;
+        let film = Arc::new(Film::new(settings.width, settings.height, integrator.layers()));
+        let state = Arc::new(RunState {
+            cancel: AtomicBool::new(false),
+            paused: AtomicBool::new(false),
+            finished: AtomicBool::new(false),
+            elapsed_nanos: AtomicU64::new(0),
+            totals: PassTotals::default(),
+        });
+        let (scene, pool, film2, state2) = (scene.clone(), pool.clone(), film.clone(), state.clone());
+        let sampler = sampler_kind(&values);
+        let camera = settings.camera.unwrap_or(scene.camera);
+        let (seed, spp_limit, time_limit) = (settings.seed, settings.spp_limit, settings.time_limit);
+        let thread = std::thread::Builder::new()
+            .name("bidirlab-session".into())
+            .spawn(move || {
+                let ctx = PassContext {
+                    scene: &scene,
+                    integrator: integrator.as_ref(),
+                    camera,
+                    sampler,
+                    seed,
+                };
+                let stop = || state2.cancel.load(Ordering::Relaxed) || state2.paused.load(Ordering::Relaxed);
+                let mut pass = 0u64;
+                while !state2.cancel.load(Ordering::Relaxed) {
+                    if state2.paused.load(Ordering::Relaxed) {
+                        std::thread::sleep(Duration::from_millis(5));
+                        continue;
+                    }
+                    let elapsed = state2.elapsed_nanos.load(Ordering::Relaxed) as f64 * 1e-9;
+                    if spp_limit.is_some_and(|n| pass >= n) || time_limit.is_some_and(|t| elapsed >= t) {
+                        state2.finished.store(true, Ordering::Relaxed);
+                        break;
+                    }
+                    let t0 = Instant::now();
+                    let done = pool.install(|| render_pass(&ctx, &film2, pass, &stop, &state2.totals));
+                    state2.elapsed_nanos.fetch_add(t0.elapsed().as_nanos() as u64, Ordering::Relaxed);
+                    if done {
+                        pass += 1;
+                    }
+                }
+            })
+            .map_err(|e| format!("cannot start the session thread: {e}"))?;
+        Ok(Run {
+            settings,
+            film,
+            state,
+            thread: Some(thread),
+        })
+    }
+
+    pub fn scene(&self) -> &Arc<Scene> {
+        &self.scene
+    }
+
+    pub fn settings(&self) -> &RenderSettings {
+        &self.run.settings
+    }
+
+    /// Stops the current render (within one band's work) and starts anew with `settings`.
+    /// On invalid settings the current render is kept and the error returned.
+    pub fn restart(&mut self, settings: RenderSettings) -> Result<(), String> {
+        integrators::create(&settings.integrator, &settings.params)?;
+        self.stop();
+        if settings.threads != self.pool_threads {
+            self.pool = make_pool(settings.threads)?;
+            self.pool_threads = settings.threads;
+        }
+        self.run = Self::start_run(&self.scene, &self.pool, settings)?;
+        Ok(())
+    }
+
+    /// Replaces the scene and restarts.
+    pub fn set_scene(&mut self, scene: Arc<Scene>, settings: RenderSettings) -> Result<(), String> {
+        self.stop();
+        self.scene = scene;
+        self.restart(settings)
+    }
+
+    /// Cancels the render and waits for its thread (at most one band's work).
+    pub fn stop(&mut self) {
+        self.run.state.cancel.store(true, Ordering::Relaxed);
+        if let Some(t) = self.run.thread.take() {
+            let _ = t.join();
+        }
+    }
+
+    pub fn pause(&self) {
+        self.run.state.paused.store(true, Ordering::Relaxed);
+    }
+
+    pub fn resume(&self) {
+        self.run.state.paused.store(false, Ordering::Relaxed);
+    }
+
+    pub fn is_paused(&self) -> bool {
+        self.run.state.paused.load(Ordering::Relaxed)
+    }
+
+    /// Blocks until the spp or time limit is reached (returns at once if there is none and
+    /// the render was stopped).
+    pub fn wait(&mut self) {
+        if let Some(t) = self.run.thread.take() {
+            let _ = t.join();
+        }
+    }
+
+    pub fn is_finished(&self) -> bool {
+        self.run.state.finished.load(Ordering::Relaxed)
+    }
+
+    pub fn stats(&self) -> Stats {
+        let s = &self.run.state;
+        Stats {
+            integrator: self.run.settings.integrator.clone(),
+            spp: self.run.film.min_passes(),
+            elapsed: s.elapsed_nanos.load(Ordering::Relaxed) as f64 * 1e-9,
+            samples: s.totals.samples.load(Ordering::Relaxed),
+            closest_rays: s.totals.closest_rays.load(Ordering::Relaxed),
+            shadow_rays: s.totals.shadow_rays.load(Ordering::Relaxed),
+            dropped: self.run.film.dropped(),
+            paused: self.is_paused(),
+            finished: self.is_finished(),
+        }
+    }
+
+    pub fn layer_names(&self) -> Vec<String> {
+        self.run.film.layer_names().to_vec()
+    }
+
+    /// The current mean of layer `layer` (0 is the image).
+    pub fn snapshot(&self, layer: usize) -> LayerImage {
+        self.run.film.snapshot(layer.min(self.run.film.layer_names().len() - 1))
+    }
+
+    pub fn film(&self) -> &Arc<Film> {
+        &self.run.film
+    }
+}
+
+impl Drop for RenderSession {
+    fn drop(&mut self) {
+        self.stop();
+    }
+}
+
+/// Renders to completion on the calling thread's behalf: the one-call form used by tests and
+/// the command line.
+pub fn render_blocking(scene: Arc<Scene>, settings: RenderSettings) -> Result<(Arc<Film>, Stats), String> {
+    if settings.spp_limit.is_none() && settings.time_limit.is_none() {
+        return Err("a blocking render needs an spp or time limit".into());
+    }
+    let mut session = RenderSession::new(scene, settings)?;
+    session.wait();
+    let stats = session.stats();
+    Ok((session.film().clone(), stats))
+}
