@@ -1,0 +1,109 @@
+//! Agreement with the Mitsuba 3 reference of the Cornell box (tests/data/cornell-box.exr, a
+//! copy of ../shared/reference/cornell-box.exr: Mitsuba `path`, unlimited depth, 9216 spp).
+//! Bias is judged on 16×16 block means, each against its own standard error (ours from the
+//! film's per-pixel variance, the reference's ≈ 0.06% as its README states), not per pixel.
+
+mod common;
+use bidirlab::film::LayerImage;
+use bidirlab::image_io::read_image;
+use common::*;
+
+const BLOCK: u32 = 16;
+
+struct BlockStats {
+    worst_z: f64,
+    worst_block: (u32, u32, usize),
+    mean_relative_bias: f64,
+}
+
+fn block_means(img: &LayerImage) -> Vec<[f64; 3]> {
+    let (bw, bh) = (img.width / BLOCK, img.height / BLOCK);
+    let mut out = vec![[0.0; 3]; (bw * bh) as usize];
+    for y in 0..img.height {
+        for x in 0..img.width {
+            let b = ((y / BLOCK) * bw + x / BLOCK) as usize;
+            for c in 0..3 {
+                out[b][c] += img.get(x, y)[c] as f64 / (BLOCK * BLOCK) as f64;
+            }
+        }
+    }
+    out
+}
+
+fn compare_blocks(ours: &LayerImage, var_of_mean: &LayerImage, reference: &LayerImage) -> BlockStats {
+    let (a, v, r) = (block_means(ours), block_means(var_of_mean), block_means(reference));
+    let bw = ours.width / BLOCK;
+    let (mut worst_z, mut worst_block) = (0.0f64, (0, 0, 0));
+    let (mut sum_ours, mut sum_ref) = (0.0, 0.0);
+    for b in 0..a.len() {
+        for c in 0..3 {
+            // var(block mean) = Σ var(pixel mean) / n²; block_means already divided once by n.
+            let var_ours = v[b][c] / (BLOCK * BLOCK) as f64;
+            let var_ref = (6e-4 * r[b][c]).powi(2);
+            let sd = (var_ours + var_ref).sqrt();
+            sum_ours += a[b][c];
+            sum_ref += r[b][c];
+            if sd < 1e-9 {
+                assert!((a[b][c] - r[b][c]).abs() < 1e-6, "block {b} differs where both are black");
+                continue;
+            }
+            let z = (a[b][c] - r[b][c]).abs() / sd;
+            if z > worst_z {
+                worst_z = z;
+                worst_block = (b as u32 % bw, b as u32 / bw, c);
+            }
+        }
+    }
+    BlockStats {
+        worst_z,
+        worst_block,
+        mean_relative_bias: sum_ours / sum_ref - 1.0,
+    }
+}
+
+#[test]
+fn forward_integrators_match_mitsuba_on_the_cornell_box() {
+    let scene = builtin("cornell-box");
+    let reference = read_image(std::path::Path::new("tests/data/cornell-box.exr")).expect("reference");
+    assert_eq!((reference.width, reference.height), (256, 256));
+    for (name, params) in all_configurations() {
+        // Naive finds the small light only by chance: it needs more samples for the same noise.
+        let spp = if name == "naive" { 192 } else { 48 };
+        let (film, stats) = render(&scene, settings(name, 256, 256, spp, &params));
+        assert_eq!(stats.dropped, 0);
+        let img = film.snapshot(0);
+        assert_all_finite(&img);
+        let s = compare_blocks(&img, &film.variance_of_mean(), &reference);
+        let label = format!("{name} {params:?}");
+        println!(
+            "{label}: worst block z {:.2} at {:?}, whole-image bias {:+.3}%",
+            s.worst_z,
+            s.worst_block,
+            100.0 * s.mean_relative_bias
+        );
+        // 768 block-channel tests: 5.5 standard deviations leaves room for their count and
+        // for the heavier-than-Gaussian tails of a few dozen samples.
+        assert!(s.worst_z < 5.5, "{label}: block {:?} is {:.2} standard errors off", s.worst_block, s.worst_z);
+        assert!(s.mean_relative_bias.abs() < 0.005, "{label}: image mean off by {:.3}%", 100.0 * s.mean_relative_bias);
+    }
+}
+
+/// The strategies' layers of `mis`: weighted ones sum to the image, and each unweighted one
+/// converges to the image on its own (BSDF alone = naive, light alone = nee).
+#[test]
+fn mis_layers_sum_to_the_image_and_each_converges_alone() {
+    let scene = builtin("cornell-box");
+    let (film, _) = render(&scene, settings("mis", 64, 64, 64, &[]));
+    let names = film.layer_names().to_vec();
+    let layer = |n: &str| film.snapshot(names.iter().position(|l| l == n).unwrap());
+    let (img, wb, wl) = (film.snapshot(0), layer("weighted/bsdf"), layer("weighted/light"));
+    for i in 0..img.pixels.len() {
+        let sum = wb.pixels[i] + wl.pixels[i];
+        assert!((sum - img.pixels[i]).abs().max_element() <= 1e-5 * (1.0 + img.pixels[i].max_element()));
+    }
+    let total = img.mean();
+    for n in ["unweighted/bsdf", "unweighted/light"] {
+        let m = layer(n).mean();
+        assert!(((m - total) / total).abs().max_element() < 0.03, "{n}: {m} vs {total}");
+    }
+}
