@@ -167,9 +167,12 @@ fn import(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Scene, String
     for m in document.materials() {
         let pbr = m.pbr_metallic_roughness();
         let bc = pbr.base_color_factor();
-        let label = m.name().map(str::to_string).unwrap_or_else(|| format!("material {}", m.index().unwrap_or(0)));
+        let label = match m.name() {
+            Some(n) => format!("material '{n}'"),
+            None => format!("material {}", m.index().unwrap_or(0)),
+        };
         let mut mat = Material {
-            name: label.clone(),
+            name: m.name().map(str::to_string).unwrap_or_else(|| label.clone()),
             base_color: Color::new(bc[0], bc[1], bc[2]),
             base_color_texture: None,
             metallic: pbr.metallic_factor().clamp(0.0, 1.0),
@@ -183,7 +186,7 @@ fn import(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Scene, String
             return Err(format!("{label}: ior {} is not a positive number", mat.ior));
         }
         if !mat.emission.is_finite() || mat.emission.min_element() < 0.0 {
-            return Err(format!("{label}: emission {:?} is not a non-negative number", mat.emission));
+            return Err(format!("{label}: emission {} is not a non-negative number", mat.emission));
         }
         let mut tex_coord = 0;
         if let Some(info) = pbr.base_color_texture() {

@@ -1,0 +1,194 @@
+//! The glTF loader against hand-made files with known answers: external buffers and images,
+//! node hierarchies, sRGB textures and KHR_lights_punctual lights whose direct lighting has a
+//! closed form.
+
+mod common;
+use bidirlab::scene::load;
+use common::*;
+use serde_json::{json, Value};
+use std::path::PathBuf;
+use std::sync::Arc;
+
+fn dir() -> PathBuf {
+    let d = std::env::temp_dir().join(format!("bidirlab-loader-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A 2×2 m floor quad in the xz-plane (normal +y) with uvs, in an external `floor.bin`, lit by
+/// `lights`, seen from `height` above its centre looking down. The floor's node sits under a
+/// parent that scales by 2 and moves it down by 1, so the floor in the world is 4×4 m at y = −1.
+fn floor_scene(name: &str, lights: Value, light_nodes: Value, material: Value, extra: Value) -> PathBuf {
+    let d = dir();
+    let positions: [[f32; 3]; 4] = [[-1.0, 0.0, -1.0], [1.0, 0.0, -1.0], [1.0, 0.0, 1.0], [-1.0, 0.0, 1.0]];
+    let uvs: [[f32; 2]; 4] = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
+    // Counter-clockwise seen from +y.
+    let indices: [u16; 6] = [0, 2, 1, 0, 3, 2];
+    let mut bin = Vec::new();
+    positions.iter().flatten().for_each(|f| bin.extend(f.to_le_bytes()));
+    uvs.iter().flatten().for_each(|f| bin.extend(f.to_le_bytes()));
+    indices.iter().for_each(|i| bin.extend(i.to_le_bytes()));
+    std::fs::write(d.join(format!("{name}.bin")), &bin).unwrap();
+    let mut nodes = vec![
+        json!({ "name": "ground", "scale": [2.0, 2.0, 2.0], "translation": [0.0, -1.0, 0.0], "children": [1] }),
+        json!({ "name": "floor", "mesh": 0 }),
+        // Camera 2 m above the floor (y = 1), looking down −y.
+        json!({ "name": "camera", "camera": 0, "translation": [0.0, 1.0, 0.0],
+                "rotation": [-std::f32::consts::FRAC_1_SQRT_2, 0.0, 0.0, std::f32::consts::FRAC_1_SQRT_2] }),
+    ];
+    let mut roots = vec![0, 2];
+    for n in light_nodes.as_array().unwrap() {
+        roots.push(nodes.len());
+        nodes.push(n.clone());
+    }
+    let mut v = json!({
+        "asset": { "version": "2.0" },
+        "extensionsUsed": ["KHR_lights_punctual"],
+        "extensions": { "KHR_lights_punctual": { "lights": lights } },
+        "scene": 0,
+        "scenes": [{ "nodes": roots }],
+        "nodes": nodes,
+        "cameras": [{ "type": "perspective", "perspective": { "yfov": 0.05, "znear": 0.01 } }],
+        "meshes": [{ "primitives": [{ "attributes": { "POSITION": 0, "TEXCOORD_0": 1 }, "indices": 2, "material": 0 }] }],
+        "materials": [material],
+        "buffers": [{ "uri": format!("{name}.bin"), "byteLength": bin.len() }],
+        "bufferViews": [
+            { "buffer": 0, "byteOffset": 0, "byteLength": 48 },
+            { "buffer": 0, "byteOffset": 48, "byteLength": 32 },
+            { "buffer": 0, "byteOffset": 80, "byteLength": 12 }
+        ],
+        "accessors": [
+            { "bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3", "min": [-1.0, 0.0, -1.0], "max": [1.0, 0.0, 1.0] },
+            { "bufferView": 1, "componentType": 5126, "count": 4, "type": "VEC2" },
+            { "bufferView": 2, "componentType": 5123, "count": 6, "type": "SCALAR" }
+        ]
+    });
+    for (k, val) in extra.as_object().unwrap() {
+        v[k] = val.clone();
+    }
+    let p = d.join(format!("{name}.gltf"));
+    std::fs::write(&p, serde_json::to_vec_pretty(&v).unwrap()).unwrap();
+    p
+}
+
+fn lambert(albedo: f32) -> Value {
+    json!({ "pbrMetallicRoughness": { "baseColorFactor": [albedo, albedo, albedo, 1.0], "metallicFactor": 0.0, "roughnessFactor": 1.0 } })
+}
+
+/// Mean of the centre 4×4 pixels of a 16×16 direct-lighting render (max depth 2).
+fn centre_value(path: &PathBuf, integrator: &str) -> f32 {
+    let scene = Arc::new(load(path).unwrap());
+    let (film, stats) = render(&scene, settings(integrator, 16, 16, 16, &[("max_depth", "2")]));
+    assert_eq!(stats.dropped, 0);
+    let img = film.snapshot(0);
+    let mut s = 0.0;
+    for y in 6..10 {
+        for x in 6..10 {
+            s += img.get(x, y).x;
+        }
+    }
+    s / 16.0
+}
+
+#[test]
+fn hierarchy_transforms_and_camera() {
+    let p = floor_scene("plain", json!([]), json!([]), lambert(0.5), json!({}));
+    let s = load(&p).unwrap();
+    assert_eq!(s.triangles.len(), 2);
+    assert!((s.bounds_min - glam::Vec3::new(-2.0, -1.0, -2.0)).length() < 1e-5);
+    assert!((s.bounds_max - glam::Vec3::new(2.0, -1.0, 2.0)).length() < 1e-5);
+    assert!((s.camera.forward - -glam::Vec3::Y).length() < 1e-5);
+    // Counter-clockwise from +y: the geometric normal faces up, towards the camera.
+    assert!(s.triangles[0].cross().normalize().y > 0.99);
+}
+
+#[test]
+fn point_light_irradiance() {
+    // 2 m above the floor's centre, intensity 3 W/sr: E = I/d² = 0.75, L = ρE/π.
+    let p = floor_scene(
+        "point",
+        json!([{ "type": "point", "color": [1.0, 1.0, 1.0], "intensity": 3.0 }]),
+        json!([{ "translation": [0.0, 1.0, 0.0], "extensions": { "KHR_lights_punctual": { "light": 0 } } }]),
+        lambert(0.5),
+        json!({}),
+    );
+    let expected = 0.5 * 0.75 / std::f32::consts::PI;
+    for integrator in ["nee", "mis"] {
+        let v = centre_value(&p, integrator);
+        assert!((v - expected).abs() < 2e-3 * expected, "{integrator}: {v} vs {expected}");
+    }
+    assert_eq!(centre_value(&p, "naive"), 0.0, "naive cannot see a delta light");
+}
+
+#[test]
+fn spot_light_cone() {
+    // Pointing down (−z of the node rotated onto −y); inner 0.2, outer 0.4 rad.
+    let q = [-std::f32::consts::FRAC_1_SQRT_2, 0.0, 0.0, std::f32::consts::FRAC_1_SQRT_2];
+    let p = floor_scene(
+        "spot",
+        json!([{ "type": "spot", "color": [1.0, 1.0, 1.0], "intensity": 3.0, "spot": { "innerConeAngle": 0.2, "outerConeAngle": 0.4 } }]),
+        json!([{ "translation": [0.0, 1.0, 0.0], "rotation": q, "extensions": { "KHR_lights_punctual": { "light": 0 } } }]),
+        lambert(0.5),
+        json!({}),
+    );
+    let expected = 0.5 * 0.75 / std::f32::consts::PI;
+    let v = centre_value(&p, "mis");
+    assert!((v - expected).abs() < 2e-3 * expected, "{v} vs {expected}");
+    // Off-axis: the camera cone is tiny, so probe with the loaded light directly.
+    let s = load(&p).unwrap();
+    if let bidirlab::light::Light::Spot { cos_inner, cos_outer, frame, .. } = s.lights[0] {
+        assert!((frame.z - -glam::Vec3::Y).length() < 1e-5);
+        let f = bidirlab::light::spot_falloff(0.3f32.cos(), cos_inner, cos_outer);
+        let lin = (0.3f32.cos() - 0.4f32.cos()) / (0.2f32.cos() - 0.4f32.cos());
+        assert!((f - lin * lin).abs() < 1e-5);
+        assert_eq!(bidirlab::light::spot_falloff(0.5f32.cos(), cos_inner, cos_outer), 0.0);
+    } else {
+        panic!("not a spot light");
+    }
+}
+
+#[test]
+fn directional_light_irradiance() {
+    let q = [-std::f32::consts::FRAC_1_SQRT_2, 0.0, 0.0, std::f32::consts::FRAC_1_SQRT_2];
+    let p = floor_scene(
+        "sun",
+        json!([{ "type": "directional", "color": [1.0, 1.0, 1.0], "intensity": 3.0 }]),
+        json!([{ "rotation": q, "extensions": { "KHR_lights_punctual": { "light": 0 } } }]),
+        lambert(0.5),
+        json!({}),
+    );
+    let expected = 0.5 * 3.0 / std::f32::consts::PI;
+    let v = centre_value(&p, "nee");
+    assert!((v - expected).abs() < 1e-3 * expected, "{v} vs {expected}");
+}
+
+#[test]
+fn srgb_base_color_texture_from_an_external_png() {
+    let d = dir();
+    // 2×2 texture: sRGB 188 (linear 0.5) everywhere but one texel.
+    let mut img = image::RgbImage::from_pixel(2, 2, image::Rgb([188, 188, 188]));
+    img.put_pixel(1, 1, image::Rgb([255, 0, 0]));
+    img.save(d.join("checker.png")).unwrap();
+    let material = json!({ "pbrMetallicRoughness": { "baseColorTexture": { "index": 0, "texCoord": 0 },
+                           "metallicFactor": 0.0, "roughnessFactor": 1.0 } });
+    let p = floor_scene(
+        "textured",
+        json!([]),
+        json!([]),
+        material,
+        json!({ "images": [{ "uri": "checker.png" }], "textures": [{ "source": 0, "sampler": 0 }],
+                "samplers": [{ "wrapS": 33071, "wrapT": 33648 }] }),
+    );
+    let s = load(&p).unwrap();
+    assert_eq!(s.textures.len(), 1);
+    let t = &s.textures[0];
+    assert_eq!(t.wrap_s, bidirlab::scene::WrapMode::ClampToEdge);
+    assert_eq!(t.wrap_t, bidirlab::scene::WrapMode::MirroredRepeat);
+    assert!((t.texels[0].x - 0.5029).abs() < 1e-3, "sRGB 188 decodes to 0.503: {}", t.texels[0].x);
+    assert_eq!(t.texels[3], glam::Vec3::new(1.0, 0.0, 0.0));
+    let bsdf = s.materials[0].bsdf(glam::Vec2::new(0.25, 0.25), &s.textures);
+    match bsdf.lobes[0] {
+        bidirlab::bsdf::Lobe::Lambert { albedo } => assert!((albedo.x - 0.5029).abs() < 1e-3),
+        other => panic!("{other:?}"),
+    }
+}
