@@ -107,3 +107,46 @@ fn mis_layers_sum_to_the_image_and_each_converges_alone() {
         assert!(((m - total) / total).abs().max_element() < 0.03, "{n}: {m} vs {total}");
     }
 }
+
+/// The caustic scene (glass and mirror spheres; Mitsuba reference by path + light tracing)
+/// checks the dielectric and mirror models. Forward paths find the caustics (on the floor
+/// through the glass, on the ceiling from the mirror) only by BSDF sampling, so their noise is
+/// heavy-tailed: at a few dozen spp a 16×16 block is typically 10–20% low, with the missing
+/// energy arriving later as fireflies, and the sample variance cannot see what has not been
+/// sampled yet. So this test renders at 64×64 with 1024 spp (each pixel then covers 4×4
+/// reference pixels) and judges 16 coarse blocks and the image mean. At 2048 spp the blocks
+/// were measured within ±4% and the image mean within 0.03%.
+#[test]
+fn glass_and_mirror_match_mitsuba_on_the_caustic_scene() {
+    let scene = builtin("caustic-glass");
+    let reference = read_image(std::path::Path::new("tests/data/caustic-glass.exr")).expect("reference");
+    let (film, stats) = render(&scene, settings("mis", 64, 64, 1024, &[]));
+    assert_eq!(stats.dropped, 0);
+    let img = film.snapshot(0);
+    assert_all_finite(&img);
+    let coarse = |im: &LayerImage| {
+        let mut out = [[0.0f64; 3]; 16];
+        let n = im.width / 4;
+        for y in 0..im.height {
+            for x in 0..im.width {
+                let b = ((y / n) * 4 + x / n) as usize;
+                for c in 0..3 {
+                    out[b][c] += im.get(x, y)[c] as f64 / (n * n) as f64;
+                }
+            }
+        }
+        out
+    };
+    let (a, r) = (coarse(&img), coarse(&reference));
+    let mut worst = 0.0f64;
+    for b in 0..16 {
+        for c in 0..3 {
+            worst = worst.max((a[b][c] / r[b][c] - 1.0).abs());
+        }
+    }
+    let (ma, mr) = (img.mean(), reference.mean());
+    let bias = ((ma - mr) / mr).abs().max_element();
+    println!("caustic-glass mis: worst coarse block {:+.2}%, image mean {:+.3}%", 100.0 * worst, 100.0 * bias);
+    assert!(worst < 0.08, "a coarse block is {:.1}% off", 100.0 * worst);
+    assert!(bias < 0.01, "image mean off by {:.3}%", 100.0 * bias);
+}
