@@ -78,6 +78,40 @@ impl Accel {
     /// The closest hit along `origin + t·dir`, t in (0, t_max), ignoring triangle `skip`.
     #[inline]
     pub fn intersect(&self, origin: Vec3, dir: Vec3, t_max: f32, skip: u32) -> Option<Hit> {
+        #[cfg(target_arch = "x86_64")]
+        if crate::simd::has_avx2_fma() {
+            // SAFETY: the processor has AVX2 and FMA (checked just above).
+            return unsafe { self.intersect_avx2(origin, dir, t_max, skip) };
+        }
+        self.intersect_impl(origin, dir, t_max, skip)
+    }
+
+    /// True when something blocks `origin + t·dir` for t in (0, t_max), ignoring the triangles
+    /// the segment starts and ends on.
+    #[inline]
+    pub fn occluded(&self, origin: Vec3, dir: Vec3, t_max: f32, skip_a: u32, skip_b: u32) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if crate::simd::has_avx2_fma() {
+            // SAFETY: the processor has AVX2 and FMA (checked just above).
+            return unsafe { self.occluded_avx2(origin, dir, t_max, skip_a, skip_b) };
+        }
+        self.occluded_impl(origin, dir, t_max, skip_a, skip_b)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn intersect_avx2(&self, origin: Vec3, dir: Vec3, t_max: f32, skip: u32) -> Option<Hit> {
+        self.intersect_impl(origin, dir, t_max, skip)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn occluded_avx2(&self, origin: Vec3, dir: Vec3, t_max: f32, skip_a: u32, skip_b: u32) -> bool {
+        self.occluded_impl(origin, dir, t_max, skip_a, skip_b)
+    }
+
+    #[inline(always)]
+    fn intersect_impl(&self, origin: Vec3, dir: Vec3, t_max: f32, skip: u32) -> Option<Hit> {
         if self.tris.is_empty() {
             return None;
         }
@@ -114,10 +148,8 @@ impl Accel {
         })
     }
 
-    /// True when something blocks `origin + t·dir` for t in (0, t_max), ignoring the triangles
-    /// the segment starts and ends on.
-    #[inline]
-    pub fn occluded(&self, origin: Vec3, dir: Vec3, t_max: f32, skip_a: u32, skip_b: u32) -> bool {
+    #[inline(always)]
+    fn occluded_impl(&self, origin: Vec3, dir: Vec3, t_max: f32, skip_a: u32, skip_b: u32) -> bool {
         if self.tris.is_empty() {
             return false;
         }

@@ -62,11 +62,20 @@ impl Camera {
     /// The unit direction through raster position `raster` (in pixels) of a `size` image.
     #[inline]
     pub fn direction(&self, raster: Vec2, size: Vec2) -> Vec3 {
+        self.raster_to_rays(size).direction(raster)
+    }
+
+    /// The raster → direction map of a `size` image, with its constants worked out once.
+    pub fn raster_to_rays(&self, size: Vec2) -> RasterRays {
         let tan_half = (0.5 * self.yfov).tan();
         let aspect = size.x / size.y;
-        let sx = (2.0 * raster.x / size.x - 1.0) * tan_half * aspect;
-        let sy = (1.0 - 2.0 * raster.y / size.y) * tan_half;
-        (self.forward + self.right * sx + self.up * sy).normalize()
+        RasterRays {
+            origin: self.position,
+            // direction ∝ forward + (2x/w − 1)·tan·aspect·right + (1 − 2y/h)·tan·up
+            per_x: self.right * (2.0 * tan_half * aspect / size.x),
+            per_y: self.up * (-2.0 * tan_half / size.y),
+            corner: self.forward - self.right * (tan_half * aspect) + self.up * tan_half,
+        }
     }
 
     /// Where a world point projects on the raster, if in front of the camera and inside the
@@ -83,6 +92,23 @@ impl Camera {
         let sy = d.dot(self.up) / (z * tan_half);
         let r = Vec2::new((sx + 1.0) * 0.5 * size.x, (1.0 - sy) * 0.5 * size.y);
         (r.x >= 0.0 && r.y >= 0.0 && r.x < size.x && r.y < size.y).then_some(r)
+    }
+}
+
+/// Primary-ray directions for one image size: a point of the raster maps linearly onto the
+/// image plane at distance 1.
+#[derive(Clone, Copy, Debug)]
+pub struct RasterRays {
+    pub origin: Vec3,
+    corner: Vec3,
+    per_x: Vec3,
+    per_y: Vec3,
+}
+
+impl RasterRays {
+    #[inline]
+    pub fn direction(&self, raster: Vec2) -> Vec3 {
+        (self.corner + self.per_x * raster.x + self.per_y * raster.y).normalize()
     }
 }
 

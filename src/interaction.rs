@@ -36,13 +36,17 @@ pub struct ScatterSample {
 }
 
 impl SurfaceInteraction {
-    #[inline]
+    #[inline(always)]
     pub fn from_hit(scene: &Scene, hit: &Hit) -> Self {
         let tri = &scene.triangles[hit.triangle as usize];
         let b0 = 1.0 - hit.b1 - hit.b2;
         let p = tri.p[0] * b0 + tri.p[1] * hit.b1 + tri.p[2] * hit.b2;
-        let ng = tri.cross().normalize();
-        let mut ns = (tri.n[0] * b0 + tri.n[1] * hit.b1 + tri.n[2] * hit.b2).normalize_or_zero();
+        let ng = scene.geometric_normals[hit.triangle as usize];
+        let mut ns = if tri.n[0] == tri.n[1] && tri.n[1] == tri.n[2] {
+            tri.n[0] // flat shading: nothing to interpolate
+        } else {
+            (tri.n[0] * b0 + tri.n[1] * hit.b1 + tri.n[2] * hit.b2).normalize_or_zero()
+        };
         if ns == Vec3::ZERO || !ns.is_finite() {
             ns = ng;
         } else if ns.dot(ng) < 0.0 {
@@ -90,7 +94,7 @@ impl SurfaceInteraction {
     }
 
     /// f(wo, wi)·|cos θi| (shading cosine), world directions, both pointing away from the surface.
-    #[inline]
+    #[inline(always)]
     pub fn eval_cos(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> Color {
         if !self.sides_agree(wo, wi) {
             return Color::ZERO;
@@ -100,7 +104,7 @@ impl SurfaceInteraction {
     }
 
     /// Solid-angle density of sampling `wi` given `wo`.
-    #[inline]
+    #[inline(always)]
     pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
         if !self.sides_agree(wo, wi) {
             return 0.0;
@@ -108,7 +112,7 @@ impl SurfaceInteraction {
         self.bsdf.pdf(self.shading.to_local(wo), self.shading.to_local(wi))
     }
 
-    #[inline]
+    #[inline(always)]
     pub fn sample(&self, wo: Vec3, u1: f32, u2: Vec2, mode: TransportMode) -> Option<ScatterSample> {
         let lo = self.shading.to_local(wo);
         let s = self.bsdf.sample(lo, u1, u2, mode)?;

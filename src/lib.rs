@@ -19,6 +19,7 @@ pub mod render;
 pub mod sampler;
 pub mod scene;
 pub mod session;
+pub mod simd;
 
 /// Linear RGB radiance (or throughput, or reflectance): one f32 per channel.
 pub type Color = glam::Vec3;

@@ -81,7 +81,7 @@ pub fn render_pass(
     totals: &PassTotals,
 ) -> bool {
     let layer_count = film.layer_names().len();
-    let size = Vec2::new(film.width as f32, film.height as f32);
+    let rays = ctx.camera.raster_to_rays(Vec2::new(film.width as f32, film.height as f32));
     let completed = AtomicBool::new(true);
     (0..film.band_count()).into_par_iter().for_each(|b| {
         if stop() {
@@ -104,10 +104,9 @@ pub fn render_pass(
                 let mut sampler = Sampler::new(ctx.sampler, ctx.seed, pixel_id, pass);
                 let jitter = sampler.next_2d();
                 let raster = Vec2::new(x as f32, y as f32) + jitter;
-                let dir = ctx.camera.direction(raster, size);
+                let dir = rays.direction(raster);
                 values.fill(Color::ZERO);
-                ctx.integrator
-                    .radiance(&mut tracer, ctx.camera.position, dir, NO_TRIANGLE, &mut sampler, values);
+                ctx.integrator.radiance(&mut tracer, rays.origin, dir, NO_TRIANGLE, &mut sampler, values);
                 if !band.add_sample((row * width + x) as usize, values) {
                     dropped += 1;
                 }

@@ -40,7 +40,8 @@ pub struct Sampler {
     pcg: Pcg32,
     /// Hash of (seed, pixel) for the Sobol scrambles.
     pixel_hash: u32,
-    index: u32,
+    /// The sample index with its bits reversed: the form the index shuffle works on.
+    index_reversed: u32,
     dimension: u32,
 }
 
@@ -55,37 +56,43 @@ impl Sampler {
             kind,
             pcg: Pcg32::new(mix64(stream ^ index.wrapping_mul(0xD1B5_4A32_D192_ED03)), stream),
             pixel_hash,
-            index: index as u32,
+            index_reversed: (index as u32).reverse_bits(),
             dimension: 0,
         }
     }
 
-    #[inline]
+    #[inline(always)]
     pub fn next_1d(&mut self) -> f32 {
         match self.kind {
             SamplerKind::Independent => self.pcg.next_f32(),
             SamplerKind::Sobol => {
                 let d = self.dimension;
                 self.dimension += 1;
-                let hash = hash_u32(self.pixel_hash ^ d.wrapping_mul(0x68E3_1DA4));
-                let i = nested_uniform_scramble(self.index, hash);
-                let x = nested_uniform_scramble(sobol(i, 0), hash_u32(hash ^ 0x0B5D_4E37));
-                to_unit_f32(x)
+                let (i, hash) = self.shuffled_index(d);
+                to_unit_f32(sobol0_scrambled(i, hash_u32(hash ^ 0x0B5D_4E37)))
             }
         }
     }
 
+    /// The per-dimension-pair shuffle of the sample index (Burley 2020, §4): a nested uniform
+    /// scramble of the index, so each prefix of 2^k samples is still the same net, visited in
+    /// an order that is independent between pairs.
     #[inline]
+    fn shuffled_index(&self, d: u32) -> (u32, u32) {
+        let hash = hash_u32(self.pixel_hash ^ d.wrapping_mul(0x68E3_1DA4));
+        (laine_karras(self.index_reversed, hash).reverse_bits(), hash)
+    }
+
+    #[inline(always)]
     pub fn next_2d(&mut self) -> Vec2 {
         match self.kind {
             SamplerKind::Independent => Vec2::new(self.pcg.next_f32(), self.pcg.next_f32()),
             SamplerKind::Sobol => {
                 let d = self.dimension;
                 self.dimension += 2;
-                let hash = hash_u32(self.pixel_hash ^ d.wrapping_mul(0x68E3_1DA4));
-                let i = nested_uniform_scramble(self.index, hash);
-                let x = nested_uniform_scramble(sobol(i, 0), hash_u32(hash ^ 0x0B5D_4E37));
-                let y = nested_uniform_scramble(sobol(i, 1), hash_u32(hash ^ 0x3C6E_F372));
+                let (i, hash) = self.shuffled_index(d);
+                let x = sobol0_scrambled(i, hash_u32(hash ^ 0x0B5D_4E37));
+                let y = laine_karras(sobol1_reversed(i), hash_u32(hash ^ 0x3C6E_F372)).reverse_bits();
                 Vec2::new(to_unit_f32(x), to_unit_f32(y))
             }
         }
@@ -170,9 +177,10 @@ const fn sobol1_directions() -> [u32; 32] {
     v
 }
 
-/// The second dimension's matrix–vector product by bytes: table j holds the XOR of the
-/// directions of every bit pattern of index byte j, so a point costs four lookups.
-const SOBOL1_BYTES: [[u32; 256]; 4] = {
+/// The second dimension's matrix–vector product by bytes, stored bit-reversed (the form the
+/// scramble works on): table j holds the XOR of the directions of every bit pattern of index
+/// byte j, so a point costs four lookups.
+const SOBOL1_REVERSED_BYTES: [[u32; 256]; 4] = {
     let v = sobol1_directions();
     let mut t = [[0u32; 256]; 4];
     let mut j = 0;
@@ -187,7 +195,7 @@ const SOBOL1_BYTES: [[u32; 256]; 4] = {
                 }
                 k += 1;
             }
-            t[j][b] = x;
+            t[j][b] = x.reverse_bits();
             b += 1;
         }
         j += 1;
@@ -195,30 +203,34 @@ const SOBOL1_BYTES: [[u32; 256]; 4] = {
     t
 };
 
+/// Sobol's second dimension of `index`, bit-reversed.
 #[inline]
-fn sobol(index: u32, dim: usize) -> u32 {
-    if dim == 0 {
-        index.reverse_bits()
-    } else {
-        let b = index.to_le_bytes();
-        SOBOL1_BYTES[0][b[0] as usize]
-            ^ SOBOL1_BYTES[1][b[1] as usize]
-            ^ SOBOL1_BYTES[2][b[2] as usize]
-            ^ SOBOL1_BYTES[3][b[3] as usize]
-    }
+fn sobol1_reversed(index: u32) -> u32 {
+    let b = index.to_le_bytes();
+    SOBOL1_REVERSED_BYTES[0][b[0] as usize]
+        ^ SOBOL1_REVERSED_BYTES[1][b[1] as usize]
+        ^ SOBOL1_REVERSED_BYTES[2][b[2] as usize]
+        ^ SOBOL1_REVERSED_BYTES[3][b[3] as usize]
 }
 
-/// Owen scrambling of a 32-bit fixed-point value through Laine–Karras style hashing on the
-/// bit-reversed value (Burley 2020, listing 2, with Vegdahl's improved constants).
+/// Owen-scrambled first dimension: Sobol's first dimension is the bit reversal of the index,
+/// so its scramble needs no reversal of its own: reverse(LK(reverse(reverse(i)))).
 #[inline]
-fn nested_uniform_scramble(x: u32, seed: u32) -> u32 {
-    let mut x = x.reverse_bits();
+fn sobol0_scrambled(index: u32, seed: u32) -> u32 {
+    laine_karras(index, seed).reverse_bits()
+}
+
+/// The Laine–Karras style hash that, applied to a bit-reversed value, Owen-scrambles it: each
+/// bit is flipped depending only on the bits above it (Burley 2020, listing 2, with Vegdahl's
+/// improved constants). Owen scrambling of x is reverse(laine_karras(reverse(x))).
+#[inline]
+fn laine_karras(mut x: u32, seed: u32) -> u32 {
     x ^= x.wrapping_mul(0x3D20_ADEA);
     x = x.wrapping_add(seed);
     x = x.wrapping_mul((seed >> 16) | 1);
     x ^= x.wrapping_mul(0x0552_6C56);
     x ^= x.wrapping_mul(0x53A2_2864);
-    x.reverse_bits()
+    x
 }
 
 #[cfg(test)]
@@ -235,11 +247,11 @@ mod tests {
                     x ^= d;
                 }
             }
-            assert_eq!(sobol(i, 1), x);
+            assert_eq!(sobol1_reversed(i).reverse_bits(), x);
         }
-        // The well-known start of Sobol's second dimension: 0, 1/2, 3/4, 1/4, 3/8, 7/8.
-        let first: Vec<f64> = (0..6).map(|i| sobol(i, 1) as f64 / 4294967296.0).collect();
-        assert_eq!(first, vec![0.0, 0.5, 0.75, 0.25, 0.375, 0.875]);
+        // Sobol's second dimension in binary (not Gray-code) order: 0, 1/2, 3/4, 1/4, 5/8, 1/8.
+        let first: Vec<f64> = (0..6).map(|i| sobol1_reversed(i).reverse_bits() as f64 / 4294967296.0).collect();
+        assert_eq!(first, vec![0.0, 0.5, 0.75, 0.25, 0.625, 0.125]);
     }
 
     #[test]

@@ -71,7 +71,7 @@ fn tiny_bright_light() {
         let img = clean_render(&scene, name, &p, 8, 64);
         let m = img.mean().x;
         let label = format!("{name} {params:?}");
-        if name == "naive" || params.contains(&("heuristic", "fixed:1")) {
+        if bsdf_only(name, &params) {
             // The BSDF strategy alone essentially never hits 1e-8 m²: (almost) black, finite.
             assert!(m < 1e6, "{label}: a lucky hit must not explode: {m}");
         } else if params.contains(&("heuristic", "fixed:0.5")) {
@@ -103,7 +103,7 @@ fn grazing_camera() {
             top.pixels = img.pixels[..top.pixels.len()].to_vec();
             top.mean()
         };
-        let spp = if name == "naive" { 128 } else { 32 };
+        let spp = if bsdf_only(name, &params) { 256 } else { 32 };
         let ma = upper(clean_render(&at(-1.0), name, &params, 32, spp));
         let mb = upper(clean_render(&at(-0.999), name, &params, 32, spp));
         assert!(((ma - mb) / mb).abs().max_element() < 0.1, "{name} {params:?}: {ma} vs {mb}");
@@ -226,7 +226,7 @@ fn tiny_and_huge_scene_scales() {
     };
     let reference_scene = from_json(&base);
     for (name, params) in all_configurations() {
-        let spp = if name == "naive" { 64 } else { 16 };
+        let spp = if bsdf_only(name, &params) { 64 } else { 16 };
         let r = clean_render(&reference_scene, name, &params, 32, spp).mean();
         for k in [1e-3, 1e3] {
             let m = clean_render(&scaled(k), name, &params, 32, spp).mean();

@@ -77,7 +77,7 @@ impl Lobe {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn sample(&self, wo: Vec3, u1: f32, u2: Vec2, mode: TransportMode) -> Option<BsdfSample> {
         match *self {
             Lobe::Lambert { albedo } => lambert::sample(albedo, wo, u2),
@@ -157,7 +157,7 @@ impl Bsdf {
     /// Picks a lobe by its weight with `u1`, reusing the rest of `u1` inside the lobe, then
     /// samples it. A non-delta result carries the whole mixture's f and pdf, so the estimate
     /// is the one-sample mixture estimator (Veach 1997, §9.2.3).
-    #[inline]
+    #[inline(always)]
     pub fn sample(&self, wo: Vec3, u1: f32, u2: Vec2, mode: TransportMode) -> Option<BsdfSample> {
         if self.count == 1 {
             return self.lobes[0].sample(wo, u1, u2, mode);
@@ -229,9 +229,17 @@ mod tests {
         ]
     }
 
-    /// `sample`, `eval` and `pdf` must describe the same distribution: the sampled weight
-    /// equals f·cos/pdf recomputed from eval/pdf, the pdf integrates to (at most) one, and the
-    /// estimator of ∫ f cos dωi by sampling equals the one by uniform sphere sampling.
+    /// Mean and standard error of a Monte Carlo estimator from its running sums.
+    fn mean_se(sum: f64, sum_sq: f64, n: usize) -> (f64, f64) {
+        let m = sum / n as f64;
+        (m, ((sum_sq / n as f64 - m * m).max(0.0) / n as f64).sqrt())
+    }
+
+    /// `sample`, `eval` and `pdf` must describe the same distribution: the sampled f and pdf
+    /// equal eval and pdf recomputed at the sampled direction, the pdf integrates to (at most)
+    /// one, and ∫ f cos dωi estimated by importance sampling equals the estimate by uniform
+    /// sphere sampling. The two uniform estimates are noisy for sharp lobes, so each is judged
+    /// against its own standard error.
     #[test]
     fn sample_eval_and_pdf_agree() {
         let mut rng = Pcg32::new(11, 5);
@@ -240,7 +248,7 @@ mod tests {
                 let sin_o = (1.0 - cos_o * cos_o).sqrt();
                 let wo = Vec3::new(sin_o, 0.0, cos_o);
                 let n = 400_000;
-                let (mut by_sampling, mut by_uniform, mut pdf_integral) = (0.0f64, 0.0f64, 0.0f64);
+                let mut sums = [0.0f64; 6];
                 for _ in 0..n {
                     let u = Vec2::new(rng.next_f32(), rng.next_f32());
                     if let Some(s) = bsdf.sample(wo, rng.next_f32(), u, TransportMode::Radiance) {
@@ -248,18 +256,26 @@ mod tests {
                         let pdf = bsdf.pdf(wo, s.wi);
                         assert!((f - s.f).abs().max_element() <= 1e-3 * (1.0 + f.max_element()));
                         assert!((pdf - s.pdf).abs() <= 1e-3 * (1.0 + pdf), "{pdf} vs {}", s.pdf);
-                        by_sampling += s.weight().x as f64;
+                        let w = s.weight().x as f64;
+                        sums[0] += w;
+                        sums[1] += w * w;
                     }
                     let wi = square_to_uniform_sphere(Vec2::new(rng.next_f32(), rng.next_f32()));
-                    by_uniform += (bsdf.eval(wo, wi).x * wi.z.abs() / UNIFORM_SPHERE_PDF) as f64;
-                    pdf_integral += (bsdf.pdf(wo, wi) / UNIFORM_SPHERE_PDF) as f64;
+                    let e = (bsdf.eval(wo, wi).x * wi.z.abs() / UNIFORM_SPHERE_PDF) as f64;
+                    let p = (bsdf.pdf(wo, wi) / UNIFORM_SPHERE_PDF) as f64;
+                    sums[2] += e;
+                    sums[3] += e * e;
+                    sums[4] += p;
+                    sums[5] += p * p;
                 }
-                let (a, b, p) = (by_sampling / n as f64, by_uniform / n as f64, pdf_integral / n as f64);
-                assert!(p <= 1.02, "pdf integrates to {p}");
-                assert!(a <= 1.0 + 1e-3, "albedo {a} > 1");
-                // The uniform estimate of a sharp lobe is noisy: allow its standard error.
-                let tol = 0.01 + if bsdf.lobes[0].is_delta() { 0.0 } else { 0.03 };
-                assert!((a - b).abs() < tol * (1.0 + b), "{bsdf:?} cos_o {cos_o}: {a} vs {b}");
+                let (a, se_a) = mean_se(sums[0], sums[1], n);
+                let (b, se_b) = mean_se(sums[2], sums[3], n);
+                let (p, se_p) = mean_se(sums[4], sums[5], n);
+                let label = format!("{bsdf:?} cos_o {cos_o}");
+                assert!(p <= 1.0 + 4.0 * se_p + 1e-3, "{label}: pdf integrates to {p} ± {se_p}");
+                assert!(a <= 1.0 + 4.0 * se_a + 1e-4, "{label}: albedo {a} > 1");
+                let tol = 4.0 * (se_a * se_a + se_b * se_b).sqrt() + 2e-3;
+                assert!((a - b).abs() < tol, "{label}: {a} vs {b} (tolerance {tol})");
             }
         }
     }

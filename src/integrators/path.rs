@@ -130,6 +130,26 @@ impl Integrator for PathTracer {
     }
 
     fn radiance(&self, tracer: &mut Tracer, origin: Vec3, dir: Vec3, skip: u32, sampler: &mut Sampler, out: &mut [Color]) {
+        #[cfg(target_arch = "x86_64")]
+        if crate::simd::has_avx2_fma() {
+            // SAFETY: the processor has AVX2 and FMA (checked just above).
+            return unsafe { self.walk_avx2(tracer, origin, dir, skip, sampler, out) };
+        }
+        self.walk(tracer, origin, dir, skip, sampler, out)
+    }
+}
+
+impl PathTracer {
+    /// [`PathTracer::walk`] compiled for AVX2 + FMA (see [`crate::simd`]).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn walk_avx2(&self, tracer: &mut Tracer, origin: Vec3, dir: Vec3, skip: u32, sampler: &mut Sampler, out: &mut [Color]) {
+        self.walk(tracer, origin, dir, skip, sampler, out)
+    }
+
+    /// The random walk itself (see the module comment).
+    #[inline(always)]
+    fn walk(&self, tracer: &mut Tracer, origin: Vec3, dir: Vec3, skip: u32, sampler: &mut Sampler, out: &mut [Color]) {
         let scene = tracer.scene;
         let layers = out.len() > 1;
         let mut beta = Color::ONE;
@@ -145,11 +165,12 @@ impl Integrator for PathTracer {
             };
             let si = SurfaceInteraction::from_hit(scene, &hit);
             let wo = -dir;
-            // Same dimension layout at every vertex, whichever branches run.
-            let u_light_select = sampler.next_1d();
+            // Same dimension layout at every vertex, whichever branches run: the two 2D
+            // warps get their own Sobol pairs; the discrete choices share one.
             let u_light = sampler.next_2d();
-            let u_lobe = sampler.next_1d();
             let u_dir = sampler.next_2d();
+            let u_choices = sampler.next_2d();
+            let (u_light_select, u_lobe) = (u_choices.x, u_choices.y);
             let u_rr = sampler.next_1d();
 
             // Emission found by the BSDF-sampled ray that reached this point.

@@ -177,7 +177,7 @@ pub struct LightSample {
 }
 
 /// Samples a light and a point on it as seen from `p` (pbrt-v4 §12.2).
-#[inline]
+#[inline(always)]
 pub fn sample_li(scene: &Scene, p: Vec3, u_select: f32, u: Vec2) -> Option<LightSample> {
     let (index, pmf) = scene.light_sampler.sample(u_select)?;
     match scene.lights[index] {
@@ -268,7 +268,7 @@ fn point_sample(p: Vec3, position: Vec3, intensity: Color, pmf: f32) -> Option<L
 /// The density with which [`sample_li`] from `p` would have produced the point `q` on emissive
 /// triangle `triangle` (solid angle at `p`, selection included): the light strategy's pdf for
 /// a direction found by BSDF sampling.
-#[inline]
+#[inline(always)]
 pub fn pdf_li(scene: &Scene, p: Vec3, triangle: u32, q: Vec3) -> f32 {
     let index = scene.triangle_light[triangle as usize];
     if index == u32::MAX {

@@ -60,6 +60,8 @@ impl std::error::Error for SceneError {}
 pub struct Scene {
     pub name: String,
     pub triangles: Vec<Triangle>,
+    /// Unit geometric normal of each triangle, on its counter-clockwise (front) side.
+    pub geometric_normals: Vec<Vec3>,
     pub materials: Vec<Material>,
     pub textures: Vec<Texture>,
     pub lights: Vec<Light>,
@@ -203,8 +205,10 @@ impl SceneBuilder {
             })
             .collect();
         let light_sampler = LightSampler::new(&powers);
+        let geometric_normals = self.triangles.iter().map(|t| t.cross().normalize_or_zero()).collect();
         Scene {
             name: self.name,
+            geometric_normals,
             triangles: self.triangles,
             materials: self.materials,
             textures: self.textures,

@@ -168,3 +168,8 @@ pub fn builtin(name: &str) -> Arc<Scene> {
 pub fn assert_all_finite(img: &LayerImage) {
     assert!(img.pixels.iter().all(|p| p.is_finite() && p.min_element() >= 0.0), "a pixel is NaN, infinite or negative");
 }
+
+/// Configurations that find light by BSDF sampling alone (noisier on small lights).
+pub fn bsdf_only(name: &str, params: &[(&str, &str)]) -> bool {
+    name == "naive" || params.contains(&("heuristic", "fixed:1"))
+}
