@@ -67,7 +67,11 @@ impl Accel {
             .iter()
             .map(|&i| RtTriangle::from(&build_tris[i as usize]))
             .collect();
-        let ids = bvh.primitive_indices.iter().map(|&i| ids[i as usize]).collect();
+        let ids = bvh
+            .primitive_indices
+            .iter()
+            .map(|&i| ids[i as usize])
+            .collect();
         Accel { bvh, tris, ids }
     }
 
@@ -213,8 +217,16 @@ mod tests {
     #[test]
     fn barycentrics_reconstruct_the_hit_point() {
         let tris = vec![
-            tri([Vec3::new(-1.0, -1.0, 0.0), Vec3::new(2.0, -1.0, 0.0), Vec3::new(-1.0, 3.0, 0.0)]),
-            tri([Vec3::new(-1.0, -1.0, -2.0), Vec3::new(2.0, -1.0, -2.0), Vec3::new(-1.0, 3.0, -2.0)]),
+            tri([
+                Vec3::new(-1.0, -1.0, 0.0),
+                Vec3::new(2.0, -1.0, 0.0),
+                Vec3::new(-1.0, 3.0, 0.0),
+            ]),
+            tri([
+                Vec3::new(-1.0, -1.0, -2.0),
+                Vec3::new(2.0, -1.0, -2.0),
+                Vec3::new(-1.0, 3.0, -2.0),
+            ]),
             // Degenerate: skipped by the build, never hit.
             tri([Vec3::ZERO, Vec3::ZERO, Vec3::X]),
         ];
@@ -238,7 +250,9 @@ mod tests {
     #[test]
     fn empty_scene_has_no_hits() {
         let accel = Accel::build(&[]);
-        assert!(accel.intersect(Vec3::ZERO, Vec3::Z, 1e9, NO_TRIANGLE).is_none());
+        assert!(accel
+            .intersect(Vec3::ZERO, Vec3::Z, 1e9, NO_TRIANGLE)
+            .is_none());
         assert!(!accel.occluded(Vec3::ZERO, Vec3::Z, 1e9, NO_TRIANGLE, NO_TRIANGLE));
     }
 }

@@ -118,7 +118,10 @@ impl Film {
 
     /// Fewest passes over any band: the spp every pixel has.
     pub fn min_passes(&self) -> u64 {
-        (0..self.bands.len()).map(|i| self.lock_band(i).passes).min().unwrap_or(0)
+        (0..self.bands.len())
+            .map(|i| self.lock_band(i).passes)
+            .min()
+            .unwrap_or(0)
     }
 
     /// Mean of `layer` per pixel. Pixels of a band with no pass yet are black.
@@ -135,8 +138,11 @@ impl Film {
             let base = (band.y0 * self.width) as usize;
             for p in 0..n {
                 let s = &band.sums[p * stride + layer * 3..p * stride + layer * 3 + 3];
-                img.pixels[base + p] =
-                    Color::new((s[0] * inv) as f32, (s[1] * inv) as f32, (s[2] * inv) as f32);
+                img.pixels[base + p] = Color::new(
+                    (s[0] * inv) as f32,
+                    (s[1] * inv) as f32,
+                    (s[2] * inv) as f32,
+                );
             }
         }
         img
@@ -157,7 +163,8 @@ impl Film {
                 let mut v = [0.0f32; 3];
                 for (c, vc) in v.iter_mut().enumerate() {
                     let mean = band.sums[p * stride + c] / n_s;
-                    let var = (band.squares[p * 3 + c] / n_s - mean * mean).max(0.0) * n_s / (n_s - 1.0);
+                    let var =
+                        (band.squares[p * 3 + c] / n_s - mean * mean).max(0.0) * n_s / (n_s - 1.0);
                     *vc = (var / n_s) as f32;
                 }
                 img.pixels[base + p] = Color::from(v);
@@ -286,7 +293,10 @@ mod tests {
         drop(band);
         let mean = film.snapshot(0).pixels[0].x;
         assert!((mean - 0.2).abs() < 1e-6, "{mean}");
-        assert!((f32_sum / n as f32 - 0.2).abs() > 1e-4, "the naive sum would drift");
+        assert!(
+            (f32_sum / n as f32 - 0.2).abs() > 1e-4,
+            "the naive sum would drift"
+        );
     }
 
     #[test]

@@ -58,10 +58,18 @@ enum Format {
 }
 
 fn format_of(path: &Path) -> Result<Format, ImageError> {
-    match path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).as_deref() {
+    match path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase())
+        .as_deref()
+    {
         Some("exr") => Ok(Format::Exr),
         Some("png") => Ok(Format::Png),
-        _ => Err(err(path, "unknown image type: use .exr (linear) or .png (display)")),
+        _ => Err(err(
+            path,
+            "unknown image type: use .exr (linear) or .png (display)",
+        )),
     }
 }
 
@@ -72,7 +80,12 @@ pub fn write_image(path: &Path, image: &LayerImage, exposure: f32) -> Result<(),
     write_atomically(path, &bytes)
 }
 
-fn encode(path: &Path, image: &LayerImage, exposure: f32, format: Format) -> Result<Vec<u8>, ImageError> {
+fn encode(
+    path: &Path,
+    image: &LayerImage,
+    exposure: f32,
+    format: Format,
+) -> Result<Vec<u8>, ImageError> {
     let mut bytes = std::io::Cursor::new(Vec::new());
     match format {
         Format::Exr => {
@@ -84,8 +97,9 @@ fn encode(path: &Path, image: &LayerImage, exposure: f32, format: Format) -> Res
                     [c.x, c.y, c.z]
                 })
                 .collect();
-            let buf = image::ImageBuffer::<image::Rgb<f32>, _>::from_raw(image.width, image.height, data)
-                .ok_or_else(|| err(path, "image data does not match its size"))?;
+            let buf =
+                image::ImageBuffer::<image::Rgb<f32>, _>::from_raw(image.width, image.height, data)
+                    .ok_or_else(|| err(path, "image data does not match its size"))?;
             image::DynamicImage::ImageRgb32F(buf)
                 .write_to(&mut bytes, image::ImageFormat::OpenExr)
                 .map_err(|e| err(path, format!("cannot encode EXR: {e}")))?;
@@ -106,12 +120,24 @@ fn encode(path: &Path, image: &LayerImage, exposure: f32, format: Format) -> Res
 /// Writes `bytes` to a temporary sibling, syncs it, then renames it over `path`.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), ImageError> {
     use std::io::Write;
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     if !dir.is_dir() {
-        return Err(err(path, format!("the folder {} does not exist", dir.display())));
+        return Err(err(
+            path,
+            format!("the folder {} does not exist", dir.display()),
+        ));
     }
-    let name = path.file_name().ok_or_else(|| err(path, "not a file name"))?;
-    let tmp = dir.join(format!(".{}.{}.tmp", name.to_string_lossy(), std::process::id()));
+    let name = path
+        .file_name()
+        .ok_or_else(|| err(path, "not a file name"))?;
+    let tmp = dir.join(format!(
+        ".{}.{}.tmp",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
     let result = (|| {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
@@ -161,7 +187,11 @@ mod tests {
         assert!(e.to_string().contains("does not exist"));
         // No temporary file is left behind.
         let leftovers = std::fs::read_dir(&dir).unwrap().filter(|e| {
-            e.as_ref().unwrap().file_name().to_string_lossy().ends_with(".tmp")
+            e.as_ref()
+                .unwrap()
+                .file_name()
+                .to_string_lossy()
+                .ends_with(".tmp")
         });
         assert_eq!(leftovers.count(), 0);
         std::fs::remove_dir_all(&dir).ok();

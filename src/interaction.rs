@@ -109,11 +109,18 @@ impl SurfaceInteraction {
         if !self.sides_agree(wo, wi) {
             return 0.0;
         }
-        self.bsdf.pdf(self.shading.to_local(wo), self.shading.to_local(wi))
+        self.bsdf
+            .pdf(self.shading.to_local(wo), self.shading.to_local(wi))
     }
 
     #[inline(always)]
-    pub fn sample(&self, wo: Vec3, u1: f32, u2: Vec2, mode: TransportMode) -> Option<ScatterSample> {
+    pub fn sample(
+        &self,
+        wo: Vec3,
+        u1: f32,
+        u2: Vec2,
+        mode: TransportMode,
+    ) -> Option<ScatterSample> {
         let lo = self.shading.to_local(wo);
         let s = self.bsdf.sample(lo, u1, u2, mode)?;
         let wi = self.shading.to_world(s.wi);

@@ -5,7 +5,11 @@
 //! [`integrators::Integrator`] pass after pass into a [`film::Film`], whose layer snapshots
 //! feed the viewer, the command line and the metrics. Nothing in the core knows a window exists.
 
+// `!(x > 0.0)` is how this code says "not positive, or NaN": the point is that NaN fails it.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod accel;
+pub mod bench;
 pub mod bsdf;
 pub mod camera;
 pub mod film;

@@ -37,7 +37,11 @@ pub fn compare(image: &LayerImage, reference: &LayerImage) -> Result<ErrorMetric
     Ok(ErrorMetrics {
         rmse: (se / n).sqrt(),
         rel_mse: rel / n,
-        mape: if n_ape > 0 { 100.0 * ape / n_ape as f64 } else { 0.0 },
+        mape: if n_ape > 0 {
+            100.0 * ape / n_ape as f64
+        } else {
+            0.0
+        },
     })
 }
 

@@ -25,10 +25,22 @@ impl RayCounts {
     }
 }
 
-/// The scene's ray queries, counted.
+/// One traced query, as recorded for the benchmark's replay of an integrator's own rays.
+#[derive(Clone, Copy, Debug)]
+pub struct LoggedRay {
+    pub origin: Vec3,
+    pub dir: Vec3,
+    pub t_max: f32,
+    pub skip: [u32; 2],
+    pub shadow: bool,
+}
+
+/// The scene's ray queries, counted (and optionally recorded).
 pub struct Tracer<'a> {
     pub scene: &'a Scene,
     pub counts: RayCounts,
+    /// When set, every query is appended here (benchmarks only).
+    pub log: Option<Vec<LoggedRay>>,
 }
 
 impl<'a> Tracer<'a> {
@@ -36,12 +48,22 @@ impl<'a> Tracer<'a> {
         Tracer {
             scene,
             counts: RayCounts::default(),
+            log: None,
         }
     }
 
     #[inline]
     pub fn intersect(&mut self, origin: Vec3, dir: Vec3, skip: u32) -> Option<Hit> {
         self.counts.closest += 1;
+        if let Some(log) = &mut self.log {
+            log.push(LoggedRay {
+                origin,
+                dir,
+                t_max: f32::INFINITY,
+                skip: [skip, skip],
+                shadow: false,
+            });
+        }
         self.scene.accel.intersect(origin, dir, f32::INFINITY, skip)
     }
 
@@ -50,7 +72,19 @@ impl<'a> Tracer<'a> {
     pub fn occluded(&mut self, from: Vec3, to: Vec3, skip_from: u32, skip_to: u32) -> bool {
         self.counts.shadow += 1;
         // Parametric on the unnormalised direction: t = 1 is the end point (pbrt-v4's SpawnRayTo).
-        self.scene.accel.occluded(from, to - from, 1.0 - 1e-4, skip_from, skip_to)
+        let (dir, t_max) = (to - from, 1.0 - 1e-4);
+        if let Some(log) = &mut self.log {
+            log.push(LoggedRay {
+                origin: from,
+                dir,
+                t_max,
+                skip: [skip_from, skip_to],
+                shadow: true,
+            });
+        }
+        self.scene
+            .accel
+            .occluded(from, dir, t_max, skip_from, skip_to)
     }
 }
 
@@ -81,7 +115,9 @@ pub fn render_pass(
     totals: &PassTotals,
 ) -> bool {
     let layer_count = film.layer_names().len();
-    let rays = ctx.camera.raster_to_rays(Vec2::new(film.width as f32, film.height as f32));
+    let rays = ctx
+        .camera
+        .raster_to_rays(Vec2::new(film.width as f32, film.height as f32));
     let completed = AtomicBool::new(true);
     (0..film.band_count()).into_par_iter().for_each(|b| {
         if stop() {
@@ -106,7 +142,14 @@ pub fn render_pass(
                 let raster = Vec2::new(x as f32, y as f32) + jitter;
                 let dir = rays.direction(raster);
                 values.fill(Color::ZERO);
-                ctx.integrator.radiance(&mut tracer, rays.origin, dir, NO_TRIANGLE, &mut sampler, values);
+                ctx.integrator.radiance(
+                    &mut tracer,
+                    rays.origin,
+                    dir,
+                    NO_TRIANGLE,
+                    &mut sampler,
+                    values,
+                );
                 if !band.add_sample((row * width + x) as usize, values) {
                     dropped += 1;
                 }
@@ -117,9 +160,12 @@ pub fn render_pass(
         drop(band);
         film.count_dropped(dropped);
         totals.samples.fetch_add(samples, Ordering::Relaxed);
-        totals.closest_rays.fetch_add(tracer.counts.closest, Ordering::Relaxed);
-        totals.shadow_rays.fetch_add(tracer.counts.shadow, Ordering::Relaxed);
+        totals
+            .closest_rays
+            .fetch_add(tracer.counts.closest, Ordering::Relaxed);
+        totals
+            .shadow_rays
+            .fetch_add(tracer.counts.shadow, Ordering::Relaxed);
     });
     completed.load(Ordering::Relaxed)
 }
-

@@ -54,7 +54,10 @@ impl Sampler {
         let stream = mix64(seed.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ pixel);
         Sampler {
             kind,
-            pcg: Pcg32::new(mix64(stream ^ index.wrapping_mul(0xD1B5_4A32_D192_ED03)), stream),
+            pcg: Pcg32::new(
+                mix64(stream ^ index.wrapping_mul(0xD1B5_4A32_D192_ED03)),
+                stream,
+            ),
             pixel_hash,
             index_reversed: (index as u32).reverse_bits(),
             dimension: 0,
@@ -92,7 +95,8 @@ impl Sampler {
                 self.dimension += 2;
                 let (i, hash) = self.shuffled_index(d);
                 let x = sobol0_scrambled(i, hash_u32(hash ^ 0x0B5D_4E37));
-                let y = laine_karras(sobol1_reversed(i), hash_u32(hash ^ 0x3C6E_F372)).reverse_bits();
+                let y =
+                    laine_karras(sobol1_reversed(i), hash_u32(hash ^ 0x3C6E_F372)).reverse_bits();
                 Vec2::new(to_unit_f32(x), to_unit_f32(y))
             }
         }
@@ -250,7 +254,9 @@ mod tests {
             assert_eq!(sobol1_reversed(i).reverse_bits(), x);
         }
         // Sobol's second dimension in binary (not Gray-code) order: 0, 1/2, 3/4, 1/4, 5/8, 1/8.
-        let first: Vec<f64> = (0..6).map(|i| sobol1_reversed(i).reverse_bits() as f64 / 4294967296.0).collect();
+        let first: Vec<f64> = (0..6)
+            .map(|i| sobol1_reversed(i).reverse_bits() as f64 / 4294967296.0)
+            .collect();
         assert_eq!(first, vec![0.0, 0.5, 0.75, 0.25, 0.625, 0.125]);
     }
 
@@ -290,7 +296,10 @@ mod tests {
                     let cy = ((p.y * ny as f32) as usize).min(ny - 1);
                     cells[cy * nx + cx] += 1;
                 }
-                assert!(cells.iter().all(|&c| c == 1), "pixel {pixel}, shape {nx}x{ny}");
+                assert!(
+                    cells.iter().all(|&c| c == 1),
+                    "pixel {pixel}, shape {nx}x{ny}"
+                );
             }
         }
     }
@@ -309,7 +318,11 @@ mod tests {
                 sum[2] += b.y as f64;
             }
             for s in sum {
-                assert!((s / n as f64 - 0.5).abs() < 0.02, "{kind:?}: {}", s / n as f64);
+                assert!(
+                    (s / n as f64 - 0.5).abs() < 0.02,
+                    "{kind:?}: {}",
+                    s / n as f64
+                );
             }
         }
     }

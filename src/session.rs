@@ -132,12 +132,27 @@ impl RenderSession {
         })
     }
 
-    fn start_run(scene: &Arc<Scene>, pool: &Arc<rayon::ThreadPool>, settings: RenderSettings) -> Result<Run, String> {
-        if settings.width == 0 || settings.height == 0 || settings.width > 16384 || settings.height > 16384 {
-            return Err(format!("image size {}×{} must be within 1..16384", settings.width, settings.height));
+    fn start_run(
+        scene: &Arc<Scene>,
+        pool: &Arc<rayon::ThreadPool>,
+        settings: RenderSettings,
+    ) -> Result<Run, String> {
+        if settings.width == 0
+            || settings.height == 0
+            || settings.width > 16384
+            || settings.height > 16384
+        {
+            return Err(format!(
+                "image size {}×{} must be within 1..16384",
+                settings.width, settings.height
+            ));
         }
         let (integrator, values) = integrators::create(&settings.integrator, &settings.params)?;
-        let film = Arc::new(Film::new(settings.width, settings.height, integrator.layers()));
+        let film = Arc::new(Film::new(
+            settings.width,
+            settings.height,
+            integrator.layers(),
+        ));
         let state = Arc::new(RunState {
             cancel: AtomicBool::new(false),
             paused: AtomicBool::new(false),
@@ -145,10 +160,12 @@ impl RenderSession {
             elapsed_nanos: AtomicU64::new(0),
             totals: PassTotals::default(),
         });
-        let (scene, pool, film2, state2) = (scene.clone(), pool.clone(), film.clone(), state.clone());
+        let (scene, pool, film2, state2) =
+            (scene.clone(), pool.clone(), film.clone(), state.clone());
         let sampler = sampler_kind(&values);
         let camera = settings.camera.unwrap_or(scene.camera);
-        let (seed, spp_limit, time_limit) = (settings.seed, settings.spp_limit, settings.time_limit);
+        let (seed, spp_limit, time_limit) =
+            (settings.seed, settings.spp_limit, settings.time_limit);
         let thread = std::thread::Builder::new()
             .name("bidirlab-session".into())
             .spawn(move || {
@@ -159,7 +176,9 @@ impl RenderSession {
                     sampler,
                     seed,
                 };
-                let stop = || state2.cancel.load(Ordering::Relaxed) || state2.paused.load(Ordering::Relaxed);
+                let stop = || {
+                    state2.cancel.load(Ordering::Relaxed) || state2.paused.load(Ordering::Relaxed)
+                };
                 let mut pass = 0u64;
                 while !state2.cancel.load(Ordering::Relaxed) {
                     if state2.paused.load(Ordering::Relaxed) {
@@ -167,13 +186,18 @@ impl RenderSession {
                         continue;
                     }
                     let elapsed = state2.elapsed_nanos.load(Ordering::Relaxed) as f64 * 1e-9;
-                    if spp_limit.is_some_and(|n| pass >= n) || time_limit.is_some_and(|t| elapsed >= t) {
+                    if spp_limit.is_some_and(|n| pass >= n)
+                        || time_limit.is_some_and(|t| elapsed >= t)
+                    {
                         state2.finished.store(true, Ordering::Relaxed);
                         break;
                     }
                     let t0 = Instant::now();
-                    let done = pool.install(|| render_pass(&ctx, &film2, pass, &stop, &state2.totals));
-                    state2.elapsed_nanos.fetch_add(t0.elapsed().as_nanos() as u64, Ordering::Relaxed);
+                    let done =
+                        pool.install(|| render_pass(&ctx, &film2, pass, &stop, &state2.totals));
+                    state2
+                        .elapsed_nanos
+                        .fetch_add(t0.elapsed().as_nanos() as u64, Ordering::Relaxed);
                     if done {
                         pass += 1;
                     }
@@ -269,7 +293,9 @@ impl RenderSession {
 
     /// The current mean of layer `layer` (0 is the image).
     pub fn snapshot(&self, layer: usize) -> LayerImage {
-        self.run.film.snapshot(layer.min(self.run.film.layer_names().len() - 1))
+        self.run
+            .film
+            .snapshot(layer.min(self.run.film.layer_names().len() - 1))
     }
 
     pub fn film(&self) -> &Arc<Film> {
@@ -285,7 +311,10 @@ impl Drop for RenderSession {
 
 /// Renders to completion on the calling thread's behalf: the one-call form used by tests and
 /// the command line.
-pub fn render_blocking(scene: Arc<Scene>, settings: RenderSettings) -> Result<(Arc<Film>, Stats), String> {
+pub fn render_blocking(
+    scene: Arc<Scene>,
+    settings: RenderSettings,
+) -> Result<(Arc<Film>, Stats), String> {
     if settings.spp_limit.is_none() && settings.time_limit.is_none() {
         return Err("a blocking render needs an spp or time limit".into());
     }

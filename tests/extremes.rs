@@ -20,7 +20,13 @@ fn from_json(v: &Value) -> Arc<Scene> {
 }
 
 /// Renders and checks the universal invariants: no dropped sample, every pixel finite and ≥ 0.
-fn clean_render(scene: &Arc<Scene>, name: &str, params: &[(&str, &str)], size: u32, spp: u64) -> LayerImage {
+fn clean_render(
+    scene: &Arc<Scene>,
+    name: &str,
+    params: &[(&str, &str)],
+    size: u32,
+    spp: u64,
+) -> LayerImage {
     let (film, stats) = render(scene, settings(name, size, size, spp, params));
     assert_eq!(stats.dropped, 0, "{name} {params:?} dropped samples");
     let img = film.snapshot(0);
@@ -58,12 +64,45 @@ fn tiny_bright_light() {
     let floor = b.add_material(Material::lambertian(Color::splat(0.5)));
     let light = b.add_material(Material::emissive(Color::ZERO, Color::splat(1e8)));
     let s = 2.0;
-    b.add_flat_triangle([Vec3::new(-s, 0.0, -s), Vec3::new(-s, 0.0, s), Vec3::new(s, 0.0, s)], floor);
-    b.add_flat_triangle([Vec3::new(-s, 0.0, -s), Vec3::new(s, 0.0, s), Vec3::new(s, 0.0, -s)], floor);
+    b.add_flat_triangle(
+        [
+            Vec3::new(-s, 0.0, -s),
+            Vec3::new(-s, 0.0, s),
+            Vec3::new(s, 0.0, s),
+        ],
+        floor,
+    );
+    b.add_flat_triangle(
+        [
+            Vec3::new(-s, 0.0, -s),
+            Vec3::new(s, 0.0, s),
+            Vec3::new(s, 0.0, -s),
+        ],
+        floor,
+    );
     let h = 0.5e-4; // a 1e-4 × 1e-4 square: area 1e-8, emitting downwards
-    b.add_flat_triangle([Vec3::new(-h, 1.0, -h), Vec3::new(h, 1.0, h), Vec3::new(-h, 1.0, h)], light);
-    b.add_flat_triangle([Vec3::new(-h, 1.0, -h), Vec3::new(h, 1.0, -h), Vec3::new(h, 1.0, h)], light);
-    b.camera = Some(Camera::look_at(Vec3::new(0.0, 0.5, 0.0), Vec3::ZERO, Vec3::Z, 0.01));
+    b.add_flat_triangle(
+        [
+            Vec3::new(-h, 1.0, -h),
+            Vec3::new(h, 1.0, h),
+            Vec3::new(-h, 1.0, h),
+        ],
+        light,
+    );
+    b.add_flat_triangle(
+        [
+            Vec3::new(-h, 1.0, -h),
+            Vec3::new(h, 1.0, -h),
+            Vec3::new(h, 1.0, h),
+        ],
+        light,
+    );
+    b.camera = Some(Camera::look_at(
+        Vec3::new(0.0, 0.5, 0.0),
+        Vec3::ZERO,
+        Vec3::Z,
+        0.01,
+    ));
     let scene = Arc::new(b.build());
     let expected = 0.5 / std::f32::consts::PI;
     for (name, params) in all_configurations() {
@@ -80,7 +119,10 @@ fn tiny_bright_light() {
             // Unbiased in expectation, but at this spp the light half is what shows.
             assert!(m >= 0.49 * expected && m < 1e6, "{label}: {m}");
         } else {
-            assert!((m - expected).abs() < 0.01 * expected, "{label}: {m} vs {expected}");
+            assert!(
+                (m - expected).abs() < 0.01 * expected,
+                "{label}: {m} vs {expected}"
+            );
         }
     }
 }
@@ -106,13 +148,19 @@ fn grazing_camera() {
         let spp = if bsdf_only(name, &params) { 256 } else { 32 };
         let ma = upper(clean_render(&at(-1.0), name, &params, 32, spp));
         let mb = upper(clean_render(&at(-0.999), name, &params, 32, spp));
-        assert!(((ma - mb) / mb).abs().max_element() < 0.1, "{name} {params:?}: {ma} vs {mb}");
+        assert!(
+            ((ma - mb) / mb).abs().max_element() < 0.1,
+            "{name} {params:?}: {ma} vs {mb}"
+        );
     }
     v["nodes"][8]["rotation"] = json!([0.0, 1.0, 0.0, 0.0]); // facing away from the box
     let away = from_json(&v);
     for (name, params) in all_configurations() {
         let img = clean_render(&away, name, &params, 16, 4);
-        assert!(img.pixels.iter().all(|p| *p == Color::ZERO), "{name}: looking out of the box sees nothing");
+        assert!(
+            img.pixels.iter().all(|p| *p == Color::ZERO),
+            "{name}: looking out of the box sees nothing"
+        );
     }
 }
 
@@ -122,12 +170,20 @@ fn grazing_camera() {
 fn no_light_leaks_through_the_ceiling_or_the_back_of_the_light() {
     let mut v = cornell_json();
     v["nodes"][8]["translation"] = json!([0.0, 1.5, 0.0]);
-    v["nodes"][8]["rotation"] = json!([-std::f32::consts::FRAC_1_SQRT_2, 0.0, 0.0, std::f32::consts::FRAC_1_SQRT_2]);
+    v["nodes"][8]["rotation"] = json!([
+        -std::f32::consts::FRAC_1_SQRT_2,
+        0.0,
+        0.0,
+        std::f32::consts::FRAC_1_SQRT_2
+    ]);
     v["cameras"][0]["perspective"]["yfov"] = json!(1.6);
     let scene = from_json(&v);
     for (name, params) in all_configurations() {
         let img = clean_render(&scene, name, &params, 32, 16);
-        assert!(img.pixels.iter().all(|p| *p == Color::ZERO), "{name} {params:?} sees light above the ceiling");
+        assert!(
+            img.pixels.iter().all(|p| *p == Color::ZERO),
+            "{name} {params:?} sees light above the ceiling"
+        );
     }
 }
 
@@ -145,16 +201,36 @@ fn max_depth_one_and_one_thousand() {
         for c in &img.pixels {
             // A pixel is the light's radiance times the fraction of its samples that hit it.
             let f = c.x / le.x;
-            assert!(f <= 1.0 + 1e-5 && ((*c - le * f).abs().max_element() < 1e-3 * le.x), "{name}: {c}");
+            assert!(
+                f <= 1.0 + 1e-5 && ((*c - le * f).abs().max_element() < 1e-3 * le.x),
+                "{name}: {c}"
+            );
         }
-        let full = img.pixels.iter().filter(|c| (**c - le).abs().max_element() < 1e-3).count();
-        assert!(full > 10, "{name}: pixels entirely inside the light show exactly Le");
+        let full = img
+            .pixels
+            .iter()
+            .filter(|c| (**c - le).abs().max_element() < 1e-3)
+            .count();
+        assert!(
+            full > 10,
+            "{name}: pixels entirely inside the light show exactly Le"
+        );
     }
-    for (name, params) in all_configurations().into_iter().filter(|(n, _)| *n != "naive") {
-        let deep: Vec<(&str, &str)> = params.iter().copied().chain([("max_depth", "1000")]).collect();
+    for (name, params) in all_configurations()
+        .into_iter()
+        .filter(|(n, _)| *n != "naive")
+    {
+        let deep: Vec<(&str, &str)> = params
+            .iter()
+            .copied()
+            .chain([("max_depth", "1000")])
+            .collect();
         let a = clean_render(&scene, name, &deep, 32, 64).mean();
         let b = clean_render(&scene, name, &params, 32, 64).mean();
-        assert!(((a - b) / b).abs().max_element() < 0.02, "{name} {params:?}: {a} vs {b}");
+        assert!(
+            ((a - b) / b).abs().max_element() < 0.02,
+            "{name} {params:?}: {a} vs {b}"
+        );
     }
 }
 
@@ -162,7 +238,10 @@ fn max_depth_one_and_one_thousand() {
 #[test]
 fn scene_without_lights_is_black() {
     let mut v = cornell_json();
-    v["materials"][3].as_object_mut().unwrap().remove("emissiveFactor");
+    v["materials"][3]
+        .as_object_mut()
+        .unwrap()
+        .remove("emissiveFactor");
     let scene = from_json(&v);
     assert!(scene.lights.is_empty());
     for (name, params) in all_configurations() {
@@ -179,16 +258,25 @@ fn degenerate_triangles_change_nothing() {
     b.materials = scene.materials.clone();
     b.triangles = scene.triangles.clone();
     b.camera = Some(scene.camera);
-    let light_material = scene.triangles[scene.lights.iter().find_map(|l| match l {
-        bidirlab::light::Light::Area { triangle, .. } => Some(*triangle as usize),
-        _ => None,
-    }).unwrap()].material;
+    let light_material = scene.triangles[scene
+        .lights
+        .iter()
+        .find_map(|l| match l {
+            bidirlab::light::Light::Area { triangle, .. } => Some(*triangle as usize),
+            _ => None,
+        })
+        .unwrap()]
+    .material;
     let p = Vec3::new(0.1, 0.2, 0.3);
     b.add_flat_triangle([p, p, p], 0);
     b.add_flat_triangle([p, p + Vec3::X, p + 2.0 * Vec3::X], light_material);
     b.add_flat_triangle([Vec3::ZERO, Vec3::ZERO, Vec3::Y], 1);
     let with = Arc::new(b.build());
-    assert_eq!(with.lights.len(), scene.lights.len(), "a zero-area emitter is no light");
+    assert_eq!(
+        with.lights.len(),
+        scene.lights.len(),
+        "a zero-area emitter is no light"
+    );
     for (name, params) in all_configurations() {
         let a = clean_render(&with, name, &params, 32, 8);
         let b = clean_render(&scene, name, &params, 32, 8);
@@ -202,14 +290,26 @@ fn degenerate_triangles_change_nothing() {
 fn a_million_samples_of_one_pixel() {
     let (scene, _) = Furnace::Emissive.scene();
     let scene = Arc::new(scene);
-    let (film, stats) = render(&scene, settings("nee", 1, 1, 1_000_000, &[("max_depth", "4"), ("sampler", "independent")]));
+    let (film, stats) = render(
+        &scene,
+        settings(
+            "nee",
+            1,
+            1,
+            1_000_000,
+            &[("max_depth", "4"), ("sampler", "independent")],
+        ),
+    );
     assert_eq!(stats.spp, 1_000_000);
     assert_eq!(stats.dropped, 0);
     let mean = film.snapshot(0).pixels[0].x as f64;
     let se = (film.variance_of_mean().pixels[0].x as f64).sqrt();
     let expected = Furnace::Emissive.expected(4);
     assert!(se > 0.0 && se < 1e-3, "{se}");
-    assert!((mean - expected).abs() < 4.5 * se, "{mean} vs {expected} ± {se}");
+    assert!(
+        (mean - expected).abs() < 4.5 * se,
+        "{mean} vs {expected} ± {se}"
+    );
 }
 
 /// Radiance is scale invariant: the box at 1e-3 and 1e3 times its size renders the same image.
@@ -220,7 +320,10 @@ fn tiny_and_huge_scene_scales() {
         let mut v = base.clone();
         let roots = v["scenes"][0]["nodes"].clone();
         let n = v["nodes"].as_array().unwrap().len();
-        v["nodes"].as_array_mut().unwrap().push(json!({ "name": "scale", "scale": [k, k, k], "children": roots }));
+        v["nodes"]
+            .as_array_mut()
+            .unwrap()
+            .push(json!({ "name": "scale", "scale": [k, k, k], "children": roots }));
         v["scenes"][0]["nodes"] = json!([n]);
         from_json(&v)
     };
@@ -230,7 +333,10 @@ fn tiny_and_huge_scene_scales() {
         let r = clean_render(&reference_scene, name, &params, 32, spp).mean();
         for k in [1e-3, 1e3] {
             let m = clean_render(&scaled(k), name, &params, 32, spp).mean();
-            assert!(((m - r) / r).abs().max_element() < 0.03, "{name} {params:?} at scale {k}: {m} vs {r}");
+            assert!(
+                ((m - r) / r).abs().max_element() < 0.03,
+                "{name} {params:?} at scale {k}: {m} vs {r}"
+            );
         }
     }
 }
@@ -240,11 +346,15 @@ fn tiny_and_huge_scene_scales() {
 #[test]
 fn very_dim_and_very_bright_lights() {
     let base = cornell_json();
-    let strength = base["materials"][3]["extensions"]["KHR_materials_emissive_strength"]["emissiveStrength"].as_f64().unwrap();
+    let strength = base["materials"][3]["extensions"]["KHR_materials_emissive_strength"]
+        ["emissiveStrength"]
+        .as_f64()
+        .unwrap();
     let with_strength = |s: f64| {
         let mut v = base.clone();
         v["materials"][3]["emissiveFactor"] = json!([1.0, 1.0, 1.0]);
-        v["materials"][3]["extensions"]["KHR_materials_emissive_strength"]["emissiveStrength"] = json!(s);
+        v["materials"][3]["extensions"]["KHR_materials_emissive_strength"]["emissiveStrength"] =
+            json!(s);
         from_json(&v)
     };
     let _ = strength;
@@ -254,7 +364,10 @@ fn very_dim_and_very_bright_lights() {
             let img = clean_render(&with_strength(s as f64), name, &params, 24, 8);
             let mut rescaled = img.clone();
             rescaled.pixels.iter_mut().for_each(|p| *p /= s);
-            assert!(max_relative_difference(&rescaled, &one) < 1e-3, "{name} {params:?} at {s}");
+            assert!(
+                max_relative_difference(&rescaled, &one) < 1e-3,
+                "{name} {params:?} at {s}"
+            );
             assert!(img.mean().max_element() > 0.0);
         }
     }

@@ -29,7 +29,10 @@ fn check(furnace: Furnace, max_depth: u32) {
             for c in 0..3 {
                 let (mean, se) = mean_and_standard_error(&img, c);
                 let tol = 4.5 * se + bias * expected + 1e-6;
-                assert!(se < 0.02, "{label}: standard error {se} is too large to test anything");
+                assert!(
+                    se < 0.02,
+                    "{label}: standard error {se} is too large to test anything"
+                );
                 assert!(
                     (mean - expected).abs() <= tol,
                     "{label}: {mean} vs exact {expected} (se {se:.2e}, tolerance {tol:.2e})"

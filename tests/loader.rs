@@ -18,15 +18,31 @@ fn dir() -> PathBuf {
 /// A 2×2 m floor quad in the xz-plane (normal +y) with uvs, in an external `floor.bin`, lit by
 /// `lights`, seen from `height` above its centre looking down. The floor's node sits under a
 /// parent that scales by 2 and moves it down by 1, so the floor in the world is 4×4 m at y = −1.
-fn floor_scene(name: &str, lights: Value, light_nodes: Value, material: Value, extra: Value) -> PathBuf {
+fn floor_scene(
+    name: &str,
+    lights: Value,
+    light_nodes: Value,
+    material: Value,
+    extra: Value,
+) -> PathBuf {
     let d = dir();
-    let positions: [[f32; 3]; 4] = [[-1.0, 0.0, -1.0], [1.0, 0.0, -1.0], [1.0, 0.0, 1.0], [-1.0, 0.0, 1.0]];
+    let positions: [[f32; 3]; 4] = [
+        [-1.0, 0.0, -1.0],
+        [1.0, 0.0, -1.0],
+        [1.0, 0.0, 1.0],
+        [-1.0, 0.0, 1.0],
+    ];
     let uvs: [[f32; 2]; 4] = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
     // Counter-clockwise seen from +y.
     let indices: [u16; 6] = [0, 2, 1, 0, 3, 2];
     let mut bin = Vec::new();
-    positions.iter().flatten().for_each(|f| bin.extend(f.to_le_bytes()));
-    uvs.iter().flatten().for_each(|f| bin.extend(f.to_le_bytes()));
+    positions
+        .iter()
+        .flatten()
+        .for_each(|f| bin.extend(f.to_le_bytes()));
+    uvs.iter()
+        .flatten()
+        .for_each(|f| bin.extend(f.to_le_bytes()));
     indices.iter().for_each(|i| bin.extend(i.to_le_bytes()));
     std::fs::write(d.join(format!("{name}.bin")), &bin).unwrap();
     let mut nodes = vec![
@@ -76,9 +92,12 @@ fn lambert(albedo: f32) -> Value {
 }
 
 /// Mean of the centre 4×4 pixels of a 16×16 direct-lighting render (max depth 2).
-fn centre_value(path: &PathBuf, integrator: &str) -> f32 {
+fn centre_value(path: &std::path::Path, integrator: &str) -> f32 {
     let scene = Arc::new(load(path).unwrap());
-    let (film, stats) = render(&scene, settings(integrator, 16, 16, 16, &[("max_depth", "2")]));
+    let (film, stats) = render(
+        &scene,
+        settings(integrator, 16, 16, 16, &[("max_depth", "2")]),
+    );
     assert_eq!(stats.dropped, 0);
     let img = film.snapshot(0);
     let mut s = 0.0;
@@ -115,15 +134,27 @@ fn point_light_irradiance() {
     let expected = 0.5 * 0.75 / std::f32::consts::PI;
     for integrator in ["nee", "mis"] {
         let v = centre_value(&p, integrator);
-        assert!((v - expected).abs() < 2e-3 * expected, "{integrator}: {v} vs {expected}");
+        assert!(
+            (v - expected).abs() < 2e-3 * expected,
+            "{integrator}: {v} vs {expected}"
+        );
     }
-    assert_eq!(centre_value(&p, "naive"), 0.0, "naive cannot see a delta light");
+    assert_eq!(
+        centre_value(&p, "naive"),
+        0.0,
+        "naive cannot see a delta light"
+    );
 }
 
 #[test]
 fn spot_light_cone() {
     // Pointing down (−z of the node rotated onto −y); inner 0.2, outer 0.4 rad.
-    let q = [-std::f32::consts::FRAC_1_SQRT_2, 0.0, 0.0, std::f32::consts::FRAC_1_SQRT_2];
+    let q = [
+        -std::f32::consts::FRAC_1_SQRT_2,
+        0.0,
+        0.0,
+        std::f32::consts::FRAC_1_SQRT_2,
+    ];
     let p = floor_scene(
         "spot",
         json!([{ "type": "spot", "color": [1.0, 1.0, 1.0], "intensity": 3.0, "spot": { "innerConeAngle": 0.2, "outerConeAngle": 0.4 } }]),
@@ -136,12 +167,21 @@ fn spot_light_cone() {
     assert!((v - expected).abs() < 2e-3 * expected, "{v} vs {expected}");
     // Off-axis: the camera cone is tiny, so probe with the loaded light directly.
     let s = load(&p).unwrap();
-    if let bidirlab::light::Light::Spot { cos_inner, cos_outer, frame, .. } = s.lights[0] {
+    if let bidirlab::light::Light::Spot {
+        cos_inner,
+        cos_outer,
+        frame,
+        ..
+    } = s.lights[0]
+    {
         assert!((frame.z - -glam::Vec3::Y).length() < 1e-5);
         let f = bidirlab::light::spot_falloff(0.3f32.cos(), cos_inner, cos_outer);
         let lin = (0.3f32.cos() - 0.4f32.cos()) / (0.2f32.cos() - 0.4f32.cos());
         assert!((f - lin * lin).abs() < 1e-5);
-        assert_eq!(bidirlab::light::spot_falloff(0.5f32.cos(), cos_inner, cos_outer), 0.0);
+        assert_eq!(
+            bidirlab::light::spot_falloff(0.5f32.cos(), cos_inner, cos_outer),
+            0.0
+        );
     } else {
         panic!("not a spot light");
     }
@@ -149,7 +189,12 @@ fn spot_light_cone() {
 
 #[test]
 fn directional_light_irradiance() {
-    let q = [-std::f32::consts::FRAC_1_SQRT_2, 0.0, 0.0, std::f32::consts::FRAC_1_SQRT_2];
+    let q = [
+        -std::f32::consts::FRAC_1_SQRT_2,
+        0.0,
+        0.0,
+        std::f32::consts::FRAC_1_SQRT_2,
+    ];
     let p = floor_scene(
         "sun",
         json!([{ "type": "directional", "color": [1.0, 1.0, 1.0], "intensity": 3.0 }]),
@@ -184,7 +229,11 @@ fn srgb_base_color_texture_from_an_external_png() {
     let t = &s.textures[0];
     assert_eq!(t.wrap_s, bidirlab::scene::WrapMode::ClampToEdge);
     assert_eq!(t.wrap_t, bidirlab::scene::WrapMode::MirroredRepeat);
-    assert!((t.texels[0].x - 0.5029).abs() < 1e-3, "sRGB 188 decodes to 0.503: {}", t.texels[0].x);
+    assert!(
+        (t.texels[0].x - 0.5029).abs() < 1e-3,
+        "sRGB 188 decodes to 0.503: {}",
+        t.texels[0].x
+    );
     assert_eq!(t.texels[3], glam::Vec3::new(1.0, 0.0, 0.0));
     let bsdf = s.materials[0].bsdf(glam::Vec2::new(0.25, 0.25), &s.textures);
     match bsdf.lobes[0] {

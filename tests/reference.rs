@@ -22,16 +22,24 @@ fn block_means(img: &LayerImage) -> Vec<[f64; 3]> {
     for y in 0..img.height {
         for x in 0..img.width {
             let b = ((y / BLOCK) * bw + x / BLOCK) as usize;
-            for c in 0..3 {
-                out[b][c] += img.get(x, y)[c] as f64 / (BLOCK * BLOCK) as f64;
+            for (c, o) in out[b].iter_mut().enumerate() {
+                *o += img.get(x, y)[c] as f64 / (BLOCK * BLOCK) as f64;
             }
         }
     }
     out
 }
 
-fn compare_blocks(ours: &LayerImage, var_of_mean: &LayerImage, reference: &LayerImage) -> BlockStats {
-    let (a, v, r) = (block_means(ours), block_means(var_of_mean), block_means(reference));
+fn compare_blocks(
+    ours: &LayerImage,
+    var_of_mean: &LayerImage,
+    reference: &LayerImage,
+) -> BlockStats {
+    let (a, v, r) = (
+        block_means(ours),
+        block_means(var_of_mean),
+        block_means(reference),
+    );
     let bw = ours.width / BLOCK;
     let (mut worst_z, mut worst_block) = (0.0f64, (0, 0, 0));
     let (mut sum_ours, mut sum_ref) = (0.0, 0.0);
@@ -44,7 +52,10 @@ fn compare_blocks(ours: &LayerImage, var_of_mean: &LayerImage, reference: &Layer
             sum_ours += a[b][c];
             sum_ref += r[b][c];
             if sd < 1e-9 {
-                assert!((a[b][c] - r[b][c]).abs() < 1e-6, "block {b} differs where both are black");
+                assert!(
+                    (a[b][c] - r[b][c]).abs() < 1e-6,
+                    "block {b} differs where both are black"
+                );
                 continue;
             }
             let z = (a[b][c] - r[b][c]).abs() / sd;
@@ -64,7 +75,8 @@ fn compare_blocks(ours: &LayerImage, var_of_mean: &LayerImage, reference: &Layer
 #[test]
 fn forward_integrators_match_mitsuba_on_the_cornell_box() {
     let scene = builtin("cornell-box");
-    let reference = read_image(std::path::Path::new("tests/data/cornell-box.exr")).expect("reference");
+    let reference =
+        read_image(std::path::Path::new("tests/data/cornell-box.exr")).expect("reference");
     assert_eq!((reference.width, reference.height), (256, 256));
     for (name, params) in all_configurations() {
         // Naive finds the small light only by chance: it needs more samples for the same noise.
@@ -83,8 +95,17 @@ fn forward_integrators_match_mitsuba_on_the_cornell_box() {
         );
         // 768 block-channel tests: 5.5 standard deviations leaves room for their count and
         // for the heavier-than-Gaussian tails of a few dozen samples.
-        assert!(s.worst_z < 5.5, "{label}: block {:?} is {:.2} standard errors off", s.worst_block, s.worst_z);
-        assert!(s.mean_relative_bias.abs() < 0.005, "{label}: image mean off by {:.3}%", 100.0 * s.mean_relative_bias);
+        assert!(
+            s.worst_z < 5.5,
+            "{label}: block {:?} is {:.2} standard errors off",
+            s.worst_block,
+            s.worst_z
+        );
+        assert!(
+            s.mean_relative_bias.abs() < 0.005,
+            "{label}: image mean off by {:.3}%",
+            100.0 * s.mean_relative_bias
+        );
     }
 }
 
@@ -96,15 +117,24 @@ fn mis_layers_sum_to_the_image_and_each_converges_alone() {
     let (film, _) = render(&scene, settings("mis", 64, 64, 64, &[]));
     let names = film.layer_names().to_vec();
     let layer = |n: &str| film.snapshot(names.iter().position(|l| l == n).unwrap());
-    let (img, wb, wl) = (film.snapshot(0), layer("weighted/bsdf"), layer("weighted/light"));
+    let (img, wb, wl) = (
+        film.snapshot(0),
+        layer("weighted/bsdf"),
+        layer("weighted/light"),
+    );
     for i in 0..img.pixels.len() {
         let sum = wb.pixels[i] + wl.pixels[i];
-        assert!((sum - img.pixels[i]).abs().max_element() <= 1e-5 * (1.0 + img.pixels[i].max_element()));
+        assert!(
+            (sum - img.pixels[i]).abs().max_element() <= 1e-5 * (1.0 + img.pixels[i].max_element())
+        );
     }
     let total = img.mean();
     for n in ["unweighted/bsdf", "unweighted/light"] {
         let m = layer(n).mean();
-        assert!(((m - total) / total).abs().max_element() < 0.03, "{n}: {m} vs {total}");
+        assert!(
+            ((m - total) / total).abs().max_element() < 0.03,
+            "{n}: {m} vs {total}"
+        );
     }
 }
 
@@ -119,7 +149,8 @@ fn mis_layers_sum_to_the_image_and_each_converges_alone() {
 #[test]
 fn glass_and_mirror_match_mitsuba_on_the_caustic_scene() {
     let scene = builtin("caustic-glass");
-    let reference = read_image(std::path::Path::new("tests/data/caustic-glass.exr")).expect("reference");
+    let reference =
+        read_image(std::path::Path::new("tests/data/caustic-glass.exr")).expect("reference");
     let (film, stats) = render(&scene, settings("mis", 64, 64, 1024, &[]));
     assert_eq!(stats.dropped, 0);
     let img = film.snapshot(0);
@@ -130,8 +161,8 @@ fn glass_and_mirror_match_mitsuba_on_the_caustic_scene() {
         for y in 0..im.height {
             for x in 0..im.width {
                 let b = ((y / n) * 4 + x / n) as usize;
-                for c in 0..3 {
-                    out[b][c] += im.get(x, y)[c] as f64 / (n * n) as f64;
+                for (c, o) in out[b].iter_mut().enumerate() {
+                    *o += im.get(x, y)[c] as f64 / (n * n) as f64;
                 }
             }
         }
@@ -146,7 +177,11 @@ fn glass_and_mirror_match_mitsuba_on_the_caustic_scene() {
     }
     let (ma, mr) = (img.mean(), reference.mean());
     let bias = ((ma - mr) / mr).abs().max_element();
-    println!("caustic-glass mis: worst coarse block {:+.2}%, image mean {:+.3}%", 100.0 * worst, 100.0 * bias);
+    println!(
+        "caustic-glass mis: worst coarse block {:+.2}%, image mean {:+.3}%",
+        100.0 * worst,
+        100.0 * bias
+    );
     assert!(worst < 0.08, "a coarse block is {:.1}% off", 100.0 * worst);
     assert!(bias < 0.01, "image mean off by {:.3}%", 100.0 * bias);
 }

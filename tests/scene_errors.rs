@@ -26,9 +26,15 @@ fn expect_error(path: &Path, words: &[&str]) -> String {
         Ok(_) => panic!("{} loaded without error", path.display()),
         Err(e) => e.to_string(),
     };
-    assert!(e.contains(&path.display().to_string()), "error does not name the file: {e}");
+    assert!(
+        e.contains(&path.display().to_string()),
+        "error does not name the file: {e}"
+    );
     for w in words {
-        assert!(e.to_lowercase().contains(&w.to_lowercase()), "error lacks '{w}': {e}");
+        assert!(
+            e.to_lowercase().contains(&w.to_lowercase()),
+            "error lacks '{w}': {e}"
+        );
     }
     println!("{e}");
     e
@@ -54,13 +60,20 @@ fn missing_file() {
         Ok(_) => panic!("opened a missing file"),
         Err(e) => e.to_string(),
     };
-    assert!(e.contains("not a built-in scene") && e.contains("cornell-box"), "{e}");
+    assert!(
+        e.contains("not a built-in scene") && e.contains("cornell-box"),
+        "{e}"
+    );
 }
 
 #[test]
 fn malformed_json() {
     let p = scratch("broken.gltf");
-    std::fs::write(&p, b"{ \"asset\": { \"version\": \"2.0\" }, \"meshes\": [ { oops").unwrap();
+    std::fs::write(
+        &p,
+        b"{ \"asset\": { \"version\": \"2.0\" }, \"meshes\": [ { oops",
+    )
+    .unwrap();
     expect_error(&p, &["json"]);
 }
 
@@ -122,7 +135,9 @@ fn non_triangle_primitives() {
 fn index_out_of_range() {
     // A primitive whose indices accessor reads the positions' bytes: values far beyond the count.
     let mut v = cornell_json();
-    let pos = v["meshes"][0]["primitives"][0]["attributes"]["POSITION"].as_u64().unwrap();
+    let pos = v["meshes"][0]["primitives"][0]["attributes"]["POSITION"]
+        .as_u64()
+        .unwrap();
     let pos_view = v["accessors"][pos as usize]["bufferView"].clone();
     let idx = v["meshes"][0]["primitives"][0]["indices"].as_u64().unwrap() as usize;
     v["accessors"][idx]["bufferView"] = pos_view;
@@ -172,7 +187,10 @@ fn ignored_features_are_listed() {
     let p = write_json("ignored.gltf", &v);
     let s = load(&p).unwrap();
     let all = s.ignored.join("\n");
-    assert!(all.contains("KHR_materials_clearcoat") && all.contains("alpha mode"), "{all}");
+    assert!(
+        all.contains("KHR_materials_clearcoat") && all.contains("alpha mode"),
+        "{all}"
+    );
 }
 
 /// A scene without a camera is framed from +Z, and says so.
@@ -183,6 +201,10 @@ fn scene_without_camera_is_framed() {
     v["nodes"][8].as_object_mut().unwrap().remove("camera");
     let p = write_json("no-camera.gltf", &v);
     let s = load(&p).unwrap();
-    assert!(s.notes.iter().any(|n| n.contains("no camera")), "{:?}", s.notes);
+    assert!(
+        s.notes.iter().any(|n| n.contains("no camera")),
+        "{:?}",
+        s.notes
+    );
     assert!(s.camera.position.z > 1.0 && s.camera.forward.z < -0.99);
 }

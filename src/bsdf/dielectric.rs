@@ -10,7 +10,11 @@ use glam::Vec3;
 /// exterior side) at an interface with relative index `eta` (pbrt-v4 eq. 9.6).
 #[inline]
 pub fn fresnel_dielectric(cos_i: f32, eta: f32) -> f32 {
-    let (cos_i, eta) = if cos_i < 0.0 { (-cos_i, 1.0 / eta) } else { (cos_i, eta) };
+    let (cos_i, eta) = if cos_i < 0.0 {
+        (-cos_i, 1.0 / eta)
+    } else {
+        (cos_i, eta)
+    };
     let sin2_t = (1.0 - cos_i * cos_i).max(0.0) / (eta * eta);
     if sin2_t >= 1.0 {
         return 1.0;
@@ -37,7 +41,11 @@ pub fn sample(eta: f32, wo: Vec3, u: f32, mode: TransportMode) -> Option<BsdfSam
         });
     }
     // Refraction: relative index seen from wo's side.
-    let (eta_rel, n_sign) = if wo.z > 0.0 { (eta, 1.0) } else { (1.0 / eta, -1.0) };
+    let (eta_rel, n_sign) = if wo.z > 0.0 {
+        (eta, 1.0)
+    } else {
+        (1.0 / eta, -1.0)
+    };
     let cos_o = wo.z.abs();
     let sin2_t = (1.0 - cos_o * cos_o).max(0.0) / (eta_rel * eta_rel);
     if sin2_t >= 1.0 {

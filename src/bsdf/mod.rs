@@ -217,13 +217,29 @@ mod tests {
 
     fn lobes() -> Vec<Bsdf> {
         vec![
-            Bsdf::single(Lobe::Lambert { albedo: Color::splat(0.7) }),
-            Bsdf::single(Lobe::Conductor { reflectance: Color::splat(0.9), alpha: 0.3 }),
-            Bsdf::single(Lobe::Conductor { reflectance: Color::ONE, alpha: 0.05 }),
-            Bsdf::single(Lobe::Conductor { reflectance: Color::ONE, alpha: 1.0 }),
+            Bsdf::single(Lobe::Lambert {
+                albedo: Color::splat(0.7),
+            }),
+            Bsdf::single(Lobe::Conductor {
+                reflectance: Color::splat(0.9),
+                alpha: 0.3,
+            }),
+            Bsdf::single(Lobe::Conductor {
+                reflectance: Color::ONE,
+                alpha: 0.05,
+            }),
+            Bsdf::single(Lobe::Conductor {
+                reflectance: Color::ONE,
+                alpha: 1.0,
+            }),
             Bsdf::mix(
-                Lobe::Lambert { albedo: Color::splat(0.5) },
-                Lobe::Conductor { reflectance: Color::ONE, alpha: 0.2 },
+                Lobe::Lambert {
+                    albedo: Color::splat(0.5),
+                },
+                Lobe::Conductor {
+                    reflectance: Color::ONE,
+                    alpha: 0.2,
+                },
                 0.4,
             ),
         ]
@@ -255,7 +271,11 @@ mod tests {
                         let f = bsdf.eval(wo, s.wi);
                         let pdf = bsdf.pdf(wo, s.wi);
                         assert!((f - s.f).abs().max_element() <= 1e-3 * (1.0 + f.max_element()));
-                        assert!((pdf - s.pdf).abs() <= 1e-3 * (1.0 + pdf), "{pdf} vs {}", s.pdf);
+                        assert!(
+                            (pdf - s.pdf).abs() <= 1e-3 * (1.0 + pdf),
+                            "{pdf} vs {}",
+                            s.pdf
+                        );
                         let w = s.weight().x as f64;
                         sums[0] += w;
                         sums[1] += w * w;
@@ -272,7 +292,10 @@ mod tests {
                 let (b, se_b) = mean_se(sums[2], sums[3], n);
                 let (p, se_p) = mean_se(sums[4], sums[5], n);
                 let label = format!("{bsdf:?} cos_o {cos_o}");
-                assert!(p <= 1.0 + 4.0 * se_p + 1e-3, "{label}: pdf integrates to {p} ± {se_p}");
+                assert!(
+                    p <= 1.0 + 4.0 * se_p + 1e-3,
+                    "{label}: pdf integrates to {p} ± {se_p}"
+                );
                 assert!(a <= 1.0 + 4.0 * se_a + 1e-4, "{label}: albedo {a} > 1");
                 let tol = 4.0 * (se_a * se_a + se_b * se_b).sqrt() + 2e-3;
                 assert!((a - b).abs() < tol, "{label}: {a} vs {b} (tolerance {tol})");

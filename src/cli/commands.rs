@@ -23,7 +23,11 @@ pub fn parse_params(raw: &[String]) -> Result<Vec<(String, String)>, String> {
 /// Settings from the shared render options, with the scene's defaults.
 pub fn settings_from(args: &RenderArgs, scene: &Scene) -> Result<RenderSettings, String> {
     let (w, h) = scene.default_resolution();
-    let mut s = RenderSettings::new(&args.integrator, args.width.unwrap_or(w), args.height.unwrap_or(h));
+    let mut s = RenderSettings::new(
+        &args.integrator,
+        args.width.unwrap_or(w),
+        args.height.unwrap_or(h),
+    );
     s.params = parse_params(&args.params)?;
     if let Some(d) = args.max_depth {
         s = s.with_param("max_depth", &d.to_string());
@@ -44,9 +48,19 @@ pub fn render(
     quiet: bool,
 ) -> Result<(), String> {
     // Check the output's type before spending time on the render.
-    match output.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+    match output
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .as_deref()
+    {
         Some("exr") | Some("png") => {}
-        _ => return Err(format!("{}: use .exr (linear) or .png (display)", output.display())),
+        _ => {
+            return Err(format!(
+                "{}: use .exr (linear) or .png (display)",
+                output.display()
+            ))
+        }
     }
     let scene = Arc::new(builtin::open(scene_name).map_err(|e| e.to_string())?);
     let mut settings = settings_from(args, &scene)?;
@@ -78,7 +92,11 @@ pub fn render(
         } else {
             bar.set_position(st.spp);
         }
-        bar.set_message(format!("{} spp, {:.2} M samples/s", st.spp, st.samples_per_second() * 1e-6));
+        bar.set_message(format!(
+            "{} spp, {:.2} M samples/s",
+            st.spp,
+            st.samples_per_second() * 1e-6
+        ));
     }
     session.wait();
     bar.finish_and_clear();
@@ -114,7 +132,13 @@ pub fn info(scene: Option<&str>, list_integrators: bool) -> Result<(), String> {
         for i in integrators::registry() {
             println!("  {:<8} {}", i.name, i.summary);
             for p in (i.params)() {
-                println!("    {:<10} {:<28} default {:<8} {}", p.name, p.describe_kind(), p.default, p.help);
+                println!(
+                    "    {:<10} {:<28} default {:<8} {}",
+                    p.name,
+                    p.describe_kind(),
+                    p.default,
+                    p.help
+                );
             }
         }
         println!("built-in scenes:");
@@ -136,17 +160,33 @@ pub fn describe_scene(scene: &Scene) -> String {
     use std::fmt::Write;
     let mut s = String::new();
     let _ = writeln!(s, "scene: {}", scene.name);
-    let _ = writeln!(s, "triangles: {} ({} in the BVH)", scene.triangles.len(), scene.accel.triangle_count());
+    let _ = writeln!(
+        s,
+        "triangles: {} ({} in the BVH)",
+        scene.triangles.len(),
+        scene.accel.triangle_count()
+    );
     let mut by_model: BTreeMap<MaterialModel, Vec<&str>> = BTreeMap::new();
     for m in &scene.materials {
-        if m.name == "glTF default" && !scene.triangles.iter().any(|t| scene.materials[t.material as usize].name == "glTF default") {
+        if m.name == "glTF default"
+            && !scene
+                .triangles
+                .iter()
+                .any(|t| scene.materials[t.material as usize].name == "glTF default")
+        {
             continue;
         }
         by_model.entry(m.model()).or_default().push(&m.name);
     }
     let _ = writeln!(s, "materials:");
     for (model, names) in by_model {
-        let _ = writeln!(s, "  {:<22} {} ({})", model.name(), names.len(), names.join(", "));
+        let _ = writeln!(
+            s,
+            "  {:<22} {} ({})",
+            model.name(),
+            names.len(),
+            names.join(", ")
+        );
     }
     let area: Vec<_> = scene.lights.iter().filter(|l| !l.is_delta()).collect();
     let (_, radius) = scene.bounding_sphere();
@@ -155,26 +195,44 @@ pub fn describe_scene(scene: &Scene) -> String {
         .iter()
         .filter(|l| !l.is_delta())
         .map(|l| match l {
-            bidirlab::light::Light::Area { triangle, .. } => {
-                l.power(radius, scene.materials[scene.triangles[*triangle as usize].material as usize].emission)
-            }
+            bidirlab::light::Light::Area { triangle, .. } => l.power(
+                radius,
+                scene.materials[scene.triangles[*triangle as usize].material as usize].emission,
+            ),
             _ => 0.0,
         })
         .sum();
-    let _ = writeln!(s, "emissive triangles: {} (total power {:.4} W, luminance-weighted)", area.len(), emissive_power);
+    let _ = writeln!(
+        s,
+        "emissive triangles: {} (total power {:.4} W, luminance-weighted)",
+        area.len(),
+        emissive_power
+    );
     let punctual: Vec<String> = scene
         .lights
         .iter()
         .filter_map(|l| match l {
-            bidirlab::light::Light::Point { position, intensity } => Some(format!("point at {position} intensity {intensity} W/sr")),
-            bidirlab::light::Light::Spot { position, intensity, cos_inner, cos_outer, .. } => Some(format!(
+            bidirlab::light::Light::Point {
+                position,
+                intensity,
+            } => Some(format!("point at {position} intensity {intensity} W/sr")),
+            bidirlab::light::Light::Spot {
+                position,
+                intensity,
+                cos_inner,
+                cos_outer,
+                ..
+            } => Some(format!(
                 "spot at {position} intensity {intensity} W/sr, cone {:.1}°–{:.1}°",
                 cos_inner.acos().to_degrees(),
                 cos_outer.acos().to_degrees()
             )),
-            bidirlab::light::Light::Directional { direction, irradiance } => {
-                Some(format!("directional towards {direction} irradiance {irradiance} W/m²"))
-            }
+            bidirlab::light::Light::Directional {
+                direction,
+                irradiance,
+            } => Some(format!(
+                "directional towards {direction} irradiance {irradiance} W/m²"
+            )),
             _ => None,
         })
         .collect();
@@ -191,7 +249,15 @@ pub fn describe_scene(scene: &Scene) -> String {
         c.yfov.to_degrees()
     );
     let (w, h) = scene.default_resolution();
-    let _ = writeln!(s, "resolution: {w}×{h}{}", if scene.resolution.is_some() { " (from the file)" } else { " (default)" });
+    let _ = writeln!(
+        s,
+        "resolution: {w}×{h}{}",
+        if scene.resolution.is_some() {
+            " (from the file)"
+        } else {
+            " (default)"
+        }
+    );
     for n in &scene.notes {
         let _ = writeln!(s, "note: {n}");
     }

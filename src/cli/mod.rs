@@ -1,10 +1,15 @@
 use bidirlab::scene::builtin;
 use clap::{Parser, Subcommand};
 
+mod bench;
 mod commands;
 
 #[derive(Parser)]
-#[command(name = "bidirlab", version, about = "Explore light transport: progressive CPU path tracing and its relatives")]
+#[command(
+    name = "bidirlab",
+    version,
+    about = "Explore light transport: progressive CPU path tracing and its relatives"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
@@ -65,6 +70,24 @@ enum Command {
         image: std::path::PathBuf,
         reference: std::path::PathBuf,
     },
+    /// Print the speed table: BVH rays/s on a large scene, each integrator's samples/s
+    Bench {
+        /// Seconds per integrator run
+        #[arg(long, default_value_t = 3.0)]
+        seconds: f64,
+        /// Runs per figure (the median is printed)
+        #[arg(long, default_value_t = 3)]
+        repeats: usize,
+        /// Height-field grid size n (2·n² triangles; 708 gives a million)
+        #[arg(long, default_value_t = 708)]
+        grid: u32,
+        /// Sampler for the integrator runs (default: each integrator's)
+        #[arg(long)]
+        sampler: Option<String>,
+        /// Also time Mitsuba 3 on the same scene (needs `pip install mitsuba numpy`)
+        #[arg(long)]
+        mitsuba: bool,
+    },
     /// Print what a scene contains, what was ignored; or list integrators and their parameters
     Info {
         /// A built-in scene name or a .gltf/.glb file
@@ -105,6 +128,19 @@ pub fn run() -> i32 {
             quiet,
         }) => commands::render(&scene, &args, spp, time, &output, exposure, quiet),
         Some(Command::Compare { image, reference }) => commands::compare(&image, &reference),
+        Some(Command::Bench {
+            seconds,
+            repeats,
+            grid,
+            sampler,
+            mitsuba,
+        }) => bench::bench(&bench::BenchOptions {
+            seconds,
+            repeats,
+            grid,
+            mitsuba,
+            sampler,
+        }),
         Some(Command::Info { scene, integrators }) => commands::info(scene.as_deref(), integrators),
     };
     match result {

@@ -20,7 +20,15 @@ pub trait Integrator: Send + Sync {
 
     /// Estimates the radiance arriving at `origin` from `-dir` (a ray leaving the camera, or a
     /// surface `skip`), adding each layer's value into `out`.
-    fn radiance(&self, tracer: &mut Tracer, origin: Vec3, dir: Vec3, skip: u32, sampler: &mut Sampler, out: &mut [Color]);
+    fn radiance(
+        &self,
+        tracer: &mut Tracer,
+        origin: Vec3,
+        dir: Vec3,
+        skip: u32,
+        sampler: &mut Sampler,
+        out: &mut [Color],
+    );
 }
 
 /// A named integrator: its one-line summary, its parameters, and how to build it.
@@ -40,14 +48,19 @@ pub fn names() -> Vec<&'static str> {
 }
 
 pub fn find(name: &str) -> Result<&'static IntegratorInfo, String> {
-    registry()
-        .iter()
-        .find(|i| i.name == name)
-        .ok_or_else(|| format!("unknown integrator '{name}'; valid integrators: {}", names().join(", ")))
+    registry().iter().find(|i| i.name == name).ok_or_else(|| {
+        format!(
+            "unknown integrator '{name}'; valid integrators: {}",
+            names().join(", ")
+        )
+    })
 }
 
 /// Validates `given` parameters for integrator `name` and builds it.
-pub fn create(name: &str, given: &[(String, String)]) -> Result<(Box<dyn Integrator>, ParamValues), String> {
+pub fn create(
+    name: &str,
+    given: &[(String, String)],
+) -> Result<(Box<dyn Integrator>, ParamValues), String> {
     let info = find(name)?;
     let values = ParamValues::new(&(info.params)(), given).map_err(|e| format!("{name}: {e}"))?;
     Ok(((info.build)(&values), values))

@@ -6,8 +6,14 @@ use std::fmt;
 
 #[derive(Clone, Debug, PartialEq)]
 pub enum ParamKind {
-    Int { min: i64, max: i64 },
-    Float { min: f64, max: f64 },
+    Int {
+        min: i64,
+        max: i64,
+    },
+    Float {
+        min: f64,
+        max: f64,
+    },
     Choice(&'static [&'static str]),
     /// A MIS heuristic: `balance`, `power`, or `fixed:W` with W in [0, 1].
     Heuristic,
@@ -101,12 +107,17 @@ impl ParamValues {
     /// Applies `given` (key, value) pairs over the defaults of `specs`. An unknown key or a bad
     /// value is an error that lists what is valid.
     pub fn new(specs: &[ParamSpec], given: &[(String, String)]) -> Result<Self, String> {
-        let mut values: BTreeMap<&'static str, String> =
-            specs.iter().map(|s| (s.name, s.default.to_string())).collect();
+        let mut values: BTreeMap<&'static str, String> = specs
+            .iter()
+            .map(|s| (s.name, s.default.to_string()))
+            .collect();
         for (key, value) in given {
             let Some(spec) = specs.iter().find(|s| s.name == key) else {
                 let names: Vec<&str> = specs.iter().map(|s| s.name).collect();
-                return Err(format!("unknown parameter '{key}'; valid parameters: {}", names.join(", ")));
+                return Err(format!(
+                    "unknown parameter '{key}'; valid parameters: {}",
+                    names.join(", ")
+                ));
             };
             spec.validate(value)?;
             values.insert(spec.name, value.clone());
@@ -136,7 +147,9 @@ impl ParamValues {
 
     /// The (key, value) pairs, for handing on to another constructor.
     pub fn pairs(&self) -> Vec<(String, String)> {
-        self.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect()
+        self.iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect()
     }
 }
 
@@ -145,13 +158,19 @@ pub fn common_params() -> Vec<ParamSpec> {
     vec![
         ParamSpec {
             name: "max_depth",
-            kind: ParamKind::Int { min: 1, max: 100_000 },
+            kind: ParamKind::Int {
+                min: 1,
+                max: 100_000,
+            },
             default: "64",
             help: "longest path, in segments from the camera (1 = lights seen directly)",
         },
         ParamSpec {
             name: "rr_depth",
-            kind: ParamKind::Int { min: 1, max: 100_000 },
+            kind: ParamKind::Int {
+                min: 1,
+                max: 100_000,
+            },
             default: "5",
             help: "path depth from which Russian roulette may end paths",
         },

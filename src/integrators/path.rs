@@ -77,7 +77,12 @@ pub static INTEGRATORS: [IntegratorInfo; 3] = [
             p.push(heuristic_param());
             p
         },
-        build: |p| Box::new(PathTracer::from_params(Strategy::Mis(p.heuristic("heuristic")), p)),
+        build: |p| {
+            Box::new(PathTracer::from_params(
+                Strategy::Mis(p.heuristic("heuristic")),
+                p,
+            ))
+        },
     },
 ];
 
@@ -122,14 +127,28 @@ impl PathTracer {
 impl Integrator for PathTracer {
     fn layers(&self) -> Vec<String> {
         match self.strategy {
-            Strategy::Mis(_) => ["image", "weighted/bsdf", "weighted/light", "unweighted/bsdf", "unweighted/light"]
-                .map(String::from)
-                .to_vec(),
+            Strategy::Mis(_) => [
+                "image",
+                "weighted/bsdf",
+                "weighted/light",
+                "unweighted/bsdf",
+                "unweighted/light",
+            ]
+            .map(String::from)
+            .to_vec(),
             _ => vec!["image".to_string()],
         }
     }
 
-    fn radiance(&self, tracer: &mut Tracer, origin: Vec3, dir: Vec3, skip: u32, sampler: &mut Sampler, out: &mut [Color]) {
+    fn radiance(
+        &self,
+        tracer: &mut Tracer,
+        origin: Vec3,
+        dir: Vec3,
+        skip: u32,
+        sampler: &mut Sampler,
+        out: &mut [Color],
+    ) {
         #[cfg(target_arch = "x86_64")]
         if crate::simd::has_avx2_fma() {
             // SAFETY: the processor has AVX2 and FMA (checked just above).
@@ -143,13 +162,29 @@ impl PathTracer {
     /// [`PathTracer::walk`] compiled for AVX2 + FMA (see [`crate::simd`]).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    fn walk_avx2(&self, tracer: &mut Tracer, origin: Vec3, dir: Vec3, skip: u32, sampler: &mut Sampler, out: &mut [Color]) {
+    fn walk_avx2(
+        &self,
+        tracer: &mut Tracer,
+        origin: Vec3,
+        dir: Vec3,
+        skip: u32,
+        sampler: &mut Sampler,
+        out: &mut [Color],
+    ) {
         self.walk(tracer, origin, dir, skip, sampler, out)
     }
 
     /// The random walk itself (see the module comment).
     #[inline(always)]
-    fn walk(&self, tracer: &mut Tracer, origin: Vec3, dir: Vec3, skip: u32, sampler: &mut Sampler, out: &mut [Color]) {
+    fn walk(
+        &self,
+        tracer: &mut Tracer,
+        origin: Vec3,
+        dir: Vec3,
+        skip: u32,
+        sampler: &mut Sampler,
+        out: &mut [Color],
+    ) {
         let scene = tracer.scene;
         let layers = out.len() > 1;
         let mut beta = Color::ONE;
@@ -159,10 +194,7 @@ impl PathTracer {
         let mut prev_pdf = 0.0f32;
         let mut prev_p = origin;
         let mut depth = 1u32; // segments of the path so far, counting the ray about to be traced
-        loop {
-            let Some(hit) = tracer.intersect(origin, dir, skip) else {
-                break;
-            };
+        while let Some(hit) = tracer.intersect(origin, dir, skip) {
             let si = SurfaceInteraction::from_hit(scene, &hit);
             let wo = -dir;
             // Same dimension layout at every vertex, whichever branches run: the two 2D

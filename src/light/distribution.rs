@@ -13,7 +13,13 @@ impl Distribution1D {
     pub fn new(weights: &[f32]) -> Self {
         let clean: Vec<f64> = weights
             .iter()
-            .map(|&w| if w.is_finite() && w > 0.0 { w as f64 } else { 0.0 })
+            .map(|&w| {
+                if w.is_finite() && w > 0.0 {
+                    w as f64
+                } else {
+                    0.0
+                }
+            })
             .collect();
         let total: f64 = clean.iter().sum();
         if !(total > 0.0) {

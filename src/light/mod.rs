@@ -19,7 +19,11 @@ use std::f32::consts::PI;
 #[derive(Clone, Debug)]
 pub enum Light {
     /// Emissive triangle `triangle`, emitting towards its counter-clockwise normal.
-    Area { triangle: u32, area: f32, normal: Vec3 },
+    Area {
+        triangle: u32,
+        area: f32,
+        normal: Vec3,
+    },
     /// Radiant intensity in W/sr.
     Point { position: Vec3, intensity: Color },
     /// glTF spot: intensity times the smooth cone falloff between the inner and outer angles.

@@ -13,12 +13,14 @@ pub struct BuiltinScene {
 pub const BUILTIN_SCENES: &[BuiltinScene] = &[
     BuiltinScene {
         name: "cornell-box",
-        description: "the classic box: Lambertian walls, two boxes, a small one-sided ceiling light",
+        description:
+            "the classic box: Lambertian walls, two boxes, a small one-sided ceiling light",
         bytes: include_bytes!("../../assets/cornell-box.gltf"),
     },
     BuiltinScene {
         name: "caustic-glass",
-        description: "the box with a glass and a mirror sphere under a smaller, brighter light: caustics",
+        description:
+            "the box with a glass and a mirror sphere under a smaller, brighter light: caustics",
         bytes: include_bytes!("../../assets/caustic-glass.gltf"),
     },
 ];

@@ -40,10 +40,7 @@ pub fn load_from_slice(name: &str, bytes: &[u8]) -> Result<Scene, SceneError> {
     guarded(Path::new(name), || import(name, bytes, None))
 }
 
-fn guarded(
-    path: &Path,
-    f: impl FnOnce() -> Result<Scene, String>,
-) -> Result<Scene, SceneError> {
+fn guarded(path: &Path, f: impl FnOnce() -> Result<Scene, String>) -> Result<Scene, SceneError> {
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
     let message = match result {
         Ok(Ok(scene)) => return Ok(scene),
@@ -94,14 +91,19 @@ fn import(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Scene, String
             return Ok(());
         }
         let Some(base) = base else {
-            return Err(format!("{what} refers to the external file '{uri}', which an embedded scene cannot have"));
+            return Err(format!(
+                "{what} refers to the external file '{uri}', which an embedded scene cannot have"
+            ));
         };
         let decoded = uri.replace("%20", " ");
         let file = base.join(&decoded);
         if file.is_file() {
             Ok(())
         } else {
-            Err(format!("{what} refers to '{uri}', which does not exist ({})", file.display()))
+            Err(format!(
+                "{what} refers to '{uri}', which does not exist ({})",
+                file.display()
+            ))
         }
     };
     for b in document.buffers() {
@@ -156,8 +158,12 @@ fn import(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Scene, String
             gltf::texture::WrappingMode::ClampToEdge => WrapMode::ClampToEdge,
         };
         let sampler = t.sampler();
-        let tex = decode_image(image, srgb, (wrap(sampler.wrap_s()), wrap(sampler.wrap_t())))
-            .map_err(|e| format!("image {}: {e}", t.source().index()))?;
+        let tex = decode_image(
+            image,
+            srgb,
+            (wrap(sampler.wrap_s()), wrap(sampler.wrap_t())),
+        )
+        .map_err(|e| format!("image {}: {e}", t.source().index()))?;
         textures.push(tex);
         let i = (textures.len() - 1) as u32;
         texture_cache.insert(key, i);
@@ -172,12 +178,19 @@ fn import(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Scene, String
             None => format!("material {}", m.index().unwrap_or(0)),
         };
         let mut mat = Material {
-            name: m.name().map(str::to_string).unwrap_or_else(|| label.clone()),
+            name: m
+                .name()
+                .map(str::to_string)
+                .unwrap_or_else(|| label.clone()),
             base_color: Color::new(bc[0], bc[1], bc[2]),
             base_color_texture: None,
             metallic: pbr.metallic_factor().clamp(0.0, 1.0),
             roughness: pbr.roughness_factor().clamp(0.0, 1.0),
-            transmission: m.transmission().map(|t| t.transmission_factor()).unwrap_or(0.0).clamp(0.0, 1.0),
+            transmission: m
+                .transmission()
+                .map(|t| t.transmission_factor())
+                .unwrap_or(0.0)
+                .clamp(0.0, 1.0),
             ior: m.ior().unwrap_or(1.5),
             emission: Color::from(m.emissive_factor()) * m.emissive_strength().unwrap_or(1.0),
             emissive_texture: None,
@@ -186,7 +199,10 @@ fn import(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Scene, String
             return Err(format!("{label}: ior {} is not a positive number", mat.ior));
         }
         if !mat.emission.is_finite() || mat.emission.min_element() < 0.0 {
-            return Err(format!("{label}: emission {} is not a non-negative number", mat.emission));
+            return Err(format!(
+                "{label}: emission {} is not a non-negative number",
+                mat.emission
+            ));
         }
         let mut tex_coord = 0;
         if let Some(info) = pbr.base_color_texture() {
@@ -195,7 +211,9 @@ fn import(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Scene, String
         }
         if let Some(info) = m.emissive_texture() {
             if info.tex_coord() != tex_coord && mat.base_color_texture.is_some() {
-                ignored.insert(format!("{label}: emissive texture on a second texCoord set (uses the base colour's)"));
+                ignored.insert(format!(
+                    "{label}: emissive texture on a second texCoord set (uses the base colour's)"
+                ));
             }
             tex_coord = info.tex_coord();
             mat.emissive_texture = Some(texture_of(info, true)?);
@@ -207,16 +225,25 @@ fn import(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Scene, String
             ignored.insert(format!("{label}: occlusion texture"));
         }
         if pbr.metallic_roughness_texture().is_some() {
-            ignored.insert(format!("{label}: metallic-roughness texture (the factors are used)"));
+            ignored.insert(format!(
+                "{label}: metallic-roughness texture (the factors are used)"
+            ));
         }
         if m.alpha_mode() != gltf::material::AlphaMode::Opaque {
-            ignored.insert(format!("{label}: alpha mode {:?} (rendered opaque)", m.alpha_mode()));
+            ignored.insert(format!(
+                "{label}: alpha mode {:?} (rendered opaque)",
+                m.alpha_mode()
+            ));
         }
-        if m.transmission().is_some_and(|t| t.transmission_texture().is_some()) {
+        if m.transmission()
+            .is_some_and(|t| t.transmission_texture().is_some())
+        {
             ignored.insert(format!("{label}: transmission texture"));
         }
         if mat.transmission > 0.0 && mat.roughness > 0.0 {
-            ignored.insert(format!("{label}: roughness of a transmissive material (smooth glass is used)"));
+            ignored.insert(format!(
+                "{label}: roughness of a transmissive material (smooth glass is used)"
+            ));
         }
         tex_coord_of_material.push(tex_coord);
         b.materials.push(mat);
@@ -237,7 +264,11 @@ fn import(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Scene, String
         .or_else(|| document.scenes().next())
         .ok_or_else(|| "the file has no scene".to_string())?;
     if document.scenes().len() > 1 {
-        ignored.insert(format!("{} scenes other than '{}'", document.scenes().len() - 1, scene.name().unwrap_or("the first")));
+        ignored.insert(format!(
+            "{} scenes other than '{}'",
+            document.scenes().len() - 1,
+            scene.name().unwrap_or("the first")
+        ));
     }
     let mut stack: Vec<(gltf::Node, Mat4, usize)> =
         scene.nodes().map(|n| (n, Mat4::IDENTITY, 0)).collect();
@@ -255,8 +286,22 @@ fn import(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Scene, String
         }
         if let Some(mesh) = node.mesh() {
             for prim in mesh.primitives() {
-                add_primitive(&mut b, &buffers, &prim, world, default_material, &tex_coord_of_material)
-                    .map_err(|e| format!("mesh {} ('{}') primitive {}: {e}", mesh.index(), mesh.name().unwrap_or(""), prim.index()))?;
+                add_primitive(
+                    &mut b,
+                    &buffers,
+                    &prim,
+                    world,
+                    default_material,
+                    &tex_coord_of_material,
+                )
+                .map_err(|e| {
+                    format!(
+                        "mesh {} ('{}') primitive {}: {e}",
+                        mesh.index(),
+                        mesh.name().unwrap_or(""),
+                        prim.index()
+                    )
+                })?;
                 if prim.morph_targets().len() > 0 {
                     ignored.insert("morph targets".into());
                 }
@@ -268,7 +313,10 @@ fn import(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Scene, String
                 gltf::camera::Projection::Perspective(p) if camera.is_none() => {
                     let yfov = p.yfov();
                     if !(yfov > 0.0 && yfov < std::f32::consts::PI) {
-                        return Err(format!("camera {}: yfov {yfov} is not in (0, π)", cam.index()));
+                        return Err(format!(
+                            "camera {}: yfov {yfov} is not in (0, π)",
+                            cam.index()
+                        ));
                     }
                     camera = Some(Camera::from_matrix(world, yfov));
                 }
@@ -286,15 +334,24 @@ fn import(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Scene, String
                 ignored.insert("punctual light range (lights fall off as 1/r²)".into());
             }
             b.punctual.push(match light.kind() {
-                gltf::khr_lights_punctual::Kind::Point => PunctualLight::Point { position, intensity: color },
-                gltf::khr_lights_punctual::Kind::Spot { inner_cone_angle, outer_cone_angle } => PunctualLight::Spot {
+                gltf::khr_lights_punctual::Kind::Point => PunctualLight::Point {
+                    position,
+                    intensity: color,
+                },
+                gltf::khr_lights_punctual::Kind::Spot {
+                    inner_cone_angle,
+                    outer_cone_angle,
+                } => PunctualLight::Spot {
                     position,
                     direction,
                     intensity: color,
                     inner_cone: inner_cone_angle,
                     outer_cone: outer_cone_angle,
                 },
-                gltf::khr_lights_punctual::Kind::Directional => PunctualLight::Directional { direction, irradiance: color },
+                gltf::khr_lights_punctual::Kind::Directional => PunctualLight::Directional {
+                    direction,
+                    irradiance: color,
+                },
             });
         }
         let first_child = stack.len();
@@ -304,12 +361,17 @@ fn import(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Scene, String
         stack[first_child..].reverse();
     }
     if cameras_seen > 1 {
-        ignored.insert(format!("{} camera node(s) after the first", cameras_seen - 1));
+        ignored.insert(format!(
+            "{} camera node(s) after the first",
+            cameras_seen - 1
+        ));
     }
     b.camera = camera;
     let degenerate = b.triangles.iter().filter(|t| !(t.area() > 0.0)).count();
     if degenerate > 0 {
-        b.notes.push(format!("{degenerate} degenerate (zero-area) triangle(s) skipped"));
+        b.notes.push(format!(
+            "{degenerate} degenerate (zero-area) triangle(s) skipped"
+        ));
     }
     b.ignored = ignored.into_iter().collect();
     Ok(b.build())
@@ -324,16 +386,24 @@ fn top_level_resolution(document: &gltf::Document) -> Result<Option<(u32, u32)>,
     let Some(res) = value.get("resolution") else {
         return Ok(None);
     };
-    let dims: Option<Vec<u32>> = res
-        .as_array()
-        .map(|a| a.iter().filter_map(|v| v.as_u64().map(|x| x as u32)).collect());
+    let dims: Option<Vec<u32>> = res.as_array().map(|a| {
+        a.iter()
+            .filter_map(|v| v.as_u64().map(|x| x as u32))
+            .collect()
+    });
     match dims.as_deref() {
         Some(&[w, h]) if w > 0 && h > 0 && w <= 16384 && h <= 16384 => Ok(Some((w, h))),
-        _ => Err(format!("extras.resolution must be [width, height] in pixels, found {res}")),
+        _ => Err(format!(
+            "extras.resolution must be [width, height] in pixels, found {res}"
+        )),
     }
 }
 
-fn decode_image(img: &gltf::image::Data, srgb: bool, wrap: (WrapMode, WrapMode)) -> Result<Texture, String> {
+fn decode_image(
+    img: &gltf::image::Data,
+    srgb: bool,
+    wrap: (WrapMode, WrapMode),
+) -> Result<Texture, String> {
     use gltf::image::Format::*;
     let (w, h) = (img.width, img.height);
     let n = (w as usize) * (h as usize);
@@ -358,16 +428,31 @@ fn decode_image(img: &gltf::image::Data, srgb: bool, wrap: (WrapMode, WrapMode))
         match bytes_per {
             1 => img.pixels[at] as f32 / 255.0,
             2 => u16::from_le_bytes([img.pixels[at], img.pixels[at + 1]]) as f32 / 65535.0,
-            _ => f32::from_le_bytes([img.pixels[at], img.pixels[at + 1], img.pixels[at + 2], img.pixels[at + 3]]),
+            _ => f32::from_le_bytes([
+                img.pixels[at],
+                img.pixels[at + 1],
+                img.pixels[at + 2],
+                img.pixels[at + 3],
+            ]),
         }
     };
     let float = bytes_per == 4;
-    let decode = |v: f32| if srgb && !float { super::texture::srgb_to_linear(v) } else { v };
+    let decode = |v: f32| {
+        if srgb && !float {
+            super::texture::srgb_to_linear(v)
+        } else {
+            v
+        }
+    };
     let texels = (0..n)
         .map(|i| {
             // One channel is grey; two are grey + alpha.
             let (r, g, bch) = if channels <= 2 { (0, 0, 0) } else { (0, 1, 2) };
-            Color::new(decode(channel(i, r)), decode(channel(i, g)), decode(channel(i, bch)))
+            Color::new(
+                decode(channel(i, r)),
+                decode(channel(i, g)),
+                decode(channel(i, bch)),
+            )
         })
         .collect();
     Ok(Texture {
@@ -388,8 +473,13 @@ fn add_primitive(
     tex_coord_of_material: &[u32],
 ) -> Result<(), String> {
     let mode = prim.mode();
-    if !matches!(mode, Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan) {
-        return Err(format!("{mode:?} primitives are not supported (only triangles)"));
+    if !matches!(
+        mode,
+        Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan
+    ) {
+        return Err(format!(
+            "{mode:?} primitives are not supported (only triangles)"
+        ));
     }
     let reader = prim.reader(|buf| buffers.get(buf.index()).map(|d| &d.0[..]));
     let positions: Vec<Vec3> = reader
@@ -398,8 +488,15 @@ fn add_primitive(
         .map(Vec3::from)
         .collect();
     let normals: Option<Vec<Vec3>> = reader.read_normals().map(|n| n.map(Vec3::from).collect());
-    let material = prim.material().index().map(|i| i as u32).unwrap_or(default_material);
-    let tex_coord = tex_coord_of_material.get(material as usize).copied().unwrap_or(0);
+    let material = prim
+        .material()
+        .index()
+        .map(|i| i as u32)
+        .unwrap_or(default_material);
+    let tex_coord = tex_coord_of_material
+        .get(material as usize)
+        .copied()
+        .unwrap_or(0);
     let uvs: Option<Vec<Vec2>> = reader
         .read_tex_coords(tex_coord)
         .map(|t| t.into_f32().map(Vec2::from).collect());
@@ -408,7 +505,9 @@ fn add_primitive(
         return Err("NORMAL has a different count than POSITION".into());
     }
     if uvs.as_ref().is_some_and(|t| t.len() != count) {
-        return Err(format!("TEXCOORD_{tex_coord} has a different count than POSITION"));
+        return Err(format!(
+            "TEXCOORD_{tex_coord} has a different count than POSITION"
+        ));
     }
     let indices: Vec<u32> = match reader.read_indices() {
         Some(i) => i.into_u32().collect(),
@@ -418,7 +517,10 @@ fn add_primitive(
         return Err(format!("index {bad} is out of range ({count} vertices)"));
     }
     let triangles: Vec<[u32; 3]> = match mode {
-        Mode::Triangles => indices.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
+        Mode::Triangles => indices
+            .chunks_exact(3)
+            .map(|c| [c[0], c[1], c[2]])
+            .collect(),
         Mode::TriangleStrip => (2..indices.len())
             .map(|i| {
                 if i % 2 == 0 {
@@ -428,7 +530,9 @@ fn add_primitive(
                 }
             })
             .collect(),
-        _ => (2..indices.len()).map(|i| [indices[0], indices[i - 1], indices[i]]).collect(),
+        _ => (2..indices.len())
+            .map(|i| [indices[0], indices[i - 1], indices[i]])
+            .collect(),
     };
     let normal_matrix = Mat3::from_mat4(world).inverse().transpose();
     // A mirroring transform turns counter-clockwise into clockwise: swap to keep the front face.

@@ -84,7 +84,10 @@ impl Scene {
     /// Centre and radius of the bounding sphere (directional lights emit from its disk).
     pub fn bounding_sphere(&self) -> (Vec3, f32) {
         let c = 0.5 * (self.bounds_min + self.bounds_max);
-        (c, (0.5 * (self.bounds_max - self.bounds_min).length()).max(1e-6))
+        (
+            c,
+            (0.5 * (self.bounds_max - self.bounds_min).length()).max(1e-6),
+        )
     }
 
     pub fn material_of(&self, tri: u32) -> &Material {
@@ -189,15 +192,20 @@ impl SceneBuilder {
             }
         };
         let accel = Accel::build(&self.triangles);
-        let (lights, triangle_light) =
-            crate::light::collect_lights(&self.triangles, &self.materials, &self.textures, &self.punctual);
+        let (lights, triangle_light) = crate::light::collect_lights(
+            &self.triangles,
+            &self.materials,
+            &self.textures,
+            &self.punctual,
+        );
         let radius = (0.5 * (bounds_max - bounds_min).length()).max(1e-6);
         let powers: Vec<f32> = lights
             .iter()
             .map(|l| {
                 let emission = match l {
                     Light::Area { triangle, .. } => {
-                        self.materials[self.triangles[*triangle as usize].material as usize].emission
+                        self.materials[self.triangles[*triangle as usize].material as usize]
+                            .emission
                     }
                     _ => Color::ZERO,
                 };
@@ -205,7 +213,11 @@ impl SceneBuilder {
             })
             .collect();
         let light_sampler = LightSampler::new(&powers);
-        let geometric_normals = self.triangles.iter().map(|t| t.cross().normalize_or_zero()).collect();
+        let geometric_normals = self
+            .triangles
+            .iter()
+            .map(|t| t.cross().normalize_or_zero())
+            .collect();
         Scene {
             name: self.name,
             geometric_normals,

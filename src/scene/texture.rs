@@ -20,7 +20,12 @@ pub struct Texture {
 
 impl Texture {
     /// Decodes 8-bit sRGB texels to linear (IEC 61966-2-1).
-    pub fn from_srgb8(width: u32, height: u32, rgb: &[[u8; 3]], wrap: (WrapMode, WrapMode)) -> Self {
+    pub fn from_srgb8(
+        width: u32,
+        height: u32,
+        rgb: &[[u8; 3]],
+        wrap: (WrapMode, WrapMode),
+    ) -> Self {
         let lut: Vec<f32> = (0..256).map(|v| srgb_to_linear(v as f32 / 255.0)).collect();
         Texture {
             width,

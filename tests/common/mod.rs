@@ -15,17 +15,43 @@ use std::sync::Arc;
 pub fn inward_icosphere(levels: u32) -> (Vec<[Vec3; 3]>, f32) {
     let t = (1.0 + 5f32.sqrt()) / 2.0;
     let mut verts: Vec<Vec3> = [
-        (-1.0, t, 0.0), (1.0, t, 0.0), (-1.0, -t, 0.0), (1.0, -t, 0.0),
-        (0.0, -1.0, t), (0.0, 1.0, t), (0.0, -1.0, -t), (0.0, 1.0, -t),
-        (t, 0.0, -1.0), (t, 0.0, 1.0), (-t, 0.0, -1.0), (-t, 0.0, 1.0),
+        (-1.0, t, 0.0),
+        (1.0, t, 0.0),
+        (-1.0, -t, 0.0),
+        (1.0, -t, 0.0),
+        (0.0, -1.0, t),
+        (0.0, 1.0, t),
+        (0.0, -1.0, -t),
+        (0.0, 1.0, -t),
+        (t, 0.0, -1.0),
+        (t, 0.0, 1.0),
+        (-t, 0.0, -1.0),
+        (-t, 0.0, 1.0),
     ]
     .iter()
     .map(|&(x, y, z)| Vec3::new(x, y, z).normalize())
     .collect();
     let mut faces: Vec<[usize; 3]> = vec![
-        [0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4],
-        [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8],
-        [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1],
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
     ];
     for _ in 0..levels {
         let mut cache = std::collections::HashMap::new();
@@ -116,7 +142,12 @@ impl Furnace {
                 intensity: Color::splat(std::f32::consts::PI / lights as f32),
             });
         }
-        b.camera = Some(Camera::look_at(Vec3::ZERO, Vec3::new(0.3, 0.2, -1.0), Vec3::Y, 1.2));
+        b.camera = Some(Camera::look_at(
+            Vec3::ZERO,
+            Vec3::new(0.3, 0.2, -1.0),
+            Vec3::Y,
+            1.2,
+        ));
         let bias = match self {
             Furnace::Emissive => 0.0,
             _ => (1.0 / (h as f64 * h as f64) - 1.0).max(1.0 - h as f64),
@@ -130,15 +161,29 @@ impl Furnace {
 pub fn mean_and_standard_error(img: &LayerImage, channel: usize) -> (f64, f64) {
     let n = img.pixels.len() as f64;
     let mean = img.pixels.iter().map(|p| p[channel] as f64).sum::<f64>() / n;
-    let var = img.pixels.iter().map(|p| (p[channel] as f64 - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    let var = img
+        .pixels
+        .iter()
+        .map(|p| (p[channel] as f64 - mean).powi(2))
+        .sum::<f64>()
+        / (n - 1.0);
     (mean, (var / n).sqrt())
 }
 
-pub fn render(scene: &Arc<Scene>, settings: RenderSettings) -> (Arc<Film>, bidirlab::session::Stats) {
+pub fn render(
+    scene: &Arc<Scene>,
+    settings: RenderSettings,
+) -> (Arc<Film>, bidirlab::session::Stats) {
     render_blocking(scene.clone(), settings).expect("render")
 }
 
-pub fn settings(integrator: &str, w: u32, h: u32, spp: u64, params: &[(&str, &str)]) -> RenderSettings {
+pub fn settings(
+    integrator: &str,
+    w: u32,
+    h: u32,
+    spp: u64,
+    params: &[(&str, &str)],
+) -> RenderSettings {
     let mut s = RenderSettings::new(integrator, w, h);
     for (k, v) in params {
         s = s.with_param(k, v);
@@ -166,7 +211,12 @@ pub fn builtin(name: &str) -> Arc<Scene> {
 }
 
 pub fn assert_all_finite(img: &LayerImage) {
-    assert!(img.pixels.iter().all(|p| p.is_finite() && p.min_element() >= 0.0), "a pixel is NaN, infinite or negative");
+    assert!(
+        img.pixels
+            .iter()
+            .all(|p| p.is_finite() && p.min_element() >= 0.0),
+        "a pixel is NaN, infinite or negative"
+    );
 }
 
 /// Configurations that find light by BSDF sampling alone (noisier on small lights).
