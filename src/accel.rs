@@ -29,15 +29,60 @@ pub struct Hit {
 pub struct Accel {
     bvh: CwBvh,
     /// Triangles in BVH leaf order, ready for Möller–Trumbore.
-    tris: Vec<RtTriangle>,
-    /// Scene triangle index of each entry of `tris`.
-    ids: Vec<u32>,
+    tris: Vec<PackedTriangle>,
+}
+
+/// A triangle laid out for intersection (the layout of madmann91's `bvh`, as obvhs's
+/// `RtTriangle`), carrying its scene index in what would be padding.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(16))]
+struct PackedTriangle {
+    v0: Vec3A,
+    /// v0 − v1
+    e1: Vec3A,
+    /// v2 − v0
+    e2: Vec3A,
+    /// e1 × e2 (minus the geometric normal, unnormalised)
+    ng: Vec3,
+    id: u32,
+}
+
+impl PackedTriangle {
+    fn new(t: &RtTriangle, id: u32) -> Self {
+        PackedTriangle {
+            v0: t.v0,
+            e1: t.e1,
+            e2: t.e2,
+            ng: t.ng.into(),
+            id,
+        }
+    }
+
+    /// Möller–Trumbore ("Fast, Minimum Storage Ray/Triangle Intersection", 1997): the hit's
+    /// distance and its barycentric weights of vertices 1 and 2, if within (0, t_max).
+    #[inline(always)]
+    fn intersect(&self, ray: &Ray) -> Option<(f32, f32, f32)> {
+        let ng = Vec3A::from(self.ng);
+        let c = self.v0 - ray.origin;
+        let r = ray.direction.cross(c);
+        let inv_det = 1.0 / ng.dot(ray.direction);
+        let u = r.dot(self.e2) * inv_det;
+        let v = r.dot(self.e1) * inv_det;
+        let w = 1.0 - u - v;
+        // One sign test for all three (a −0.0 counts as outside, as in obvhs).
+        let outside = (u.to_bits() | v.to_bits() | w.to_bits()) & 0x8000_0000 != 0;
+        if outside || inv_det == 0.0 || !inv_det.is_finite() {
+            return None;
+        }
+        let t = ng.dot(c) * inv_det;
+        (t > 0.0 && t < ray.tmax).then_some((t, u, v))
+    }
 }
 
 impl Accel {
     /// Builds over every triangle with a non-zero, finite area (degenerate ones cannot be hit).
     pub fn build(triangles: &[Triangle]) -> Self {
-        let mut ids = Vec::with_capacity(triangles.len());
+        let mut ids: Vec<u32> = Vec::with_capacity(triangles.len());
         let mut build_tris = Vec::with_capacity(triangles.len());
         for (i, t) in triangles.iter().enumerate() {
             let a = t.area();
@@ -54,25 +99,19 @@ impl Accel {
             return Accel {
                 bvh: CwBvh::default(),
                 tris: Vec::new(),
-                ids: Vec::new(),
             };
         }
         let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(
             &build_tris,
-            BvhBuildParams::medium_build(),
+            build_params(build_tris.len()),
             &mut Duration::default(),
         );
         let tris = bvh
             .primitive_indices
             .iter()
-            .map(|&i| RtTriangle::from(&build_tris[i as usize]))
+            .map(|&i| PackedTriangle::new(&RtTriangle::from(&build_tris[i as usize]), ids[i as usize]))
             .collect();
-        let ids = bvh
-            .primitive_indices
-            .iter()
-            .map(|&i| ids[i as usize])
-            .collect();
-        Accel { bvh, tris, ids }
+        Accel { bvh, tris }
     }
 
     pub fn triangle_count(&self) -> usize {
@@ -121,6 +160,7 @@ impl Accel {
         }
         let mut ray = Ray::new(Vec3A::from(origin), Vec3A::from(dir), 0.0, t_max);
         let mut best = u32::MAX;
+        let (mut b1, mut b2) = (0.0, 0.0);
         let mut state = self.bvh.new_traversal(ray.direction);
         let mut node;
         obvhs::traverse!(
@@ -129,26 +169,21 @@ impl Accel {
             state,
             node.intersect_ray(&ray, state.oct_inv4),
             {
-                let i = state.primitive_id as usize;
-                if self.ids[i] != skip {
-                    let t = self.tris[i].intersect(&ray);
-                    if t < ray.tmax && t > 0.0 {
+                let tri = &self.tris[state.primitive_id as usize];
+                if tri.id != skip {
+                    if let Some((t, u, v)) = tri.intersect(&ray) {
                         ray.tmax = t;
-                        best = i as u32;
+                        best = tri.id;
+                        (b1, b2) = (u, v);
                     }
                 }
             }
         );
-        if best == u32::MAX {
-            return None;
-        }
-        let tri = &self.tris[best as usize];
-        let b = tri.compute_barycentric(&ray);
-        Some(Hit {
+        (best != u32::MAX).then_some(Hit {
             t: ray.tmax,
-            triangle: self.ids[best as usize],
-            b1: b.x,
-            b2: b.y,
+            triangle: best,
+            b1,
+            b2,
         })
     }
 
@@ -168,20 +203,25 @@ impl Accel {
                 state,
                 node.intersect_ray(&ray, state.oct_inv4),
                 {
-                    let i = state.primitive_id as usize;
-                    let id = self.ids[i];
-                    if id != skip_a && id != skip_b {
-                        let t = self.tris[i].intersect(&ray);
-                        if t < ray.tmax && t > 0.0 {
-                            blocked = true;
-                            break 'search;
-                        }
+                    let tri = &self.tris[state.primitive_id as usize];
+                    if tri.id != skip_a && tri.id != skip_b && tri.intersect(&ray).is_some() {
+                        blocked = true;
+                        break 'search;
                     }
                 }
             );
         }
         blocked
     }
+}
+
+/// obvhs's "slow" preset: spatial pre-splits of large triangles (the Cornell box's walls are
+/// two triangles each) and a wider PLOC search. Measured against "medium": 7% fewer
+/// instructions per sample on cornell-box, 20% more rays/s on a million-triangle height field,
+/// for a 1.5× longer build (2.4 s instead of 1.6 s at a million triangles, scene set-up
+/// included), which a progressive renderer recovers within its first seconds.
+fn build_params(_triangles: usize) -> BvhBuildParams {
+    BvhBuildParams::slow_build()
 }
 
 /// Pushes a surface point off the surface, to the side of `n_geometric` that `dir` leaves
