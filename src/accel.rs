@@ -109,7 +109,9 @@ impl Accel {
         let tris = bvh
             .primitive_indices
             .iter()
-            .map(|&i| PackedTriangle::new(&RtTriangle::from(&build_tris[i as usize]), ids[i as usize]))
+            .map(|&i| {
+                PackedTriangle::new(&RtTriangle::from(&build_tris[i as usize]), ids[i as usize])
+            })
             .collect();
         Accel { bvh, tris }
     }

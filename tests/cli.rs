@@ -4,11 +4,18 @@ use std::path::PathBuf;
 use std::process::{Command, Output};
 
 fn bidirlab(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_bidirlab")).args(args).output().expect("run bidirlab")
+    Command::new(env!("CARGO_BIN_EXE_bidirlab"))
+        .args(args)
+        .output()
+        .expect("run bidirlab")
 }
 
 fn text(o: &Output) -> String {
-    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
 }
 
 fn scratch(name: &str) -> PathBuf {
@@ -21,53 +28,165 @@ fn scratch(name: &str) -> PathBuf {
 fn render_writes_exr_and_png_and_reports_one_line() {
     let exr = scratch("c.exr");
     let o = bidirlab(&[
-        "render", "cornell-box", "--integrator", "nee", "--spp", "4", "--width", "40", "--height", "30",
-        "--max-depth", "3", "--param", "sampler=independent", "--quiet", "--output", exr.to_str().unwrap(),
+        "render",
+        "cornell-box",
+        "--integrator",
+        "nee",
+        "--spp",
+        "4",
+        "--width",
+        "40",
+        "--height",
+        "30",
+        "--max-depth",
+        "3",
+        "--param",
+        "sampler=independent",
+        "--quiet",
+        "--output",
+        exr.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", text(&o));
     let line = String::from_utf8_lossy(&o.stdout);
-    assert!(line.starts_with("nee: 4 spp in ") && line.contains("samples/s") && line.contains("0 dropped"), "{line}");
+    assert!(
+        line.starts_with("nee: 4 spp in ")
+            && line.contains("samples/s")
+            && line.contains("0 dropped"),
+        "{line}"
+    );
     let img = bidirlab::image_io::read_image(&exr).unwrap();
     assert_eq!((img.width, img.height), (40, 30));
     assert!(img.mean().x > 0.0);
     let png = scratch("c.png");
-    let o = bidirlab(&["render", "cornell-box", "--spp", "2", "--width", "16", "--height", "16", "--quiet", "-o", png.to_str().unwrap()]);
+    let o = bidirlab(&[
+        "render",
+        "cornell-box",
+        "--spp",
+        "2",
+        "--width",
+        "16",
+        "--height",
+        "16",
+        "--quiet",
+        "-o",
+        png.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", text(&o));
     assert_eq!(image::open(&png).unwrap().width(), 16);
     // An image against itself: all errors zero.
     let o = bidirlab(&["compare", exr.to_str().unwrap(), exr.to_str().unwrap()]);
     let t = text(&o);
-    assert!(o.status.success() && t.contains("RMSE   0.000000") && t.contains("relMSE 0.000000"), "{t}");
+    assert!(
+        o.status.success() && t.contains("RMSE   0.000000") && t.contains("relMSE 0.000000"),
+        "{t}"
+    );
 }
 
 #[test]
 fn time_limited_render() {
     let exr = scratch("t.exr");
-    let o = bidirlab(&["render", "cornell-box", "--time", "0.3", "--width", "32", "--height", "32", "--quiet", "-o", exr.to_str().unwrap()]);
+    let o = bidirlab(&[
+        "render",
+        "cornell-box",
+        "--time",
+        "0.3",
+        "--width",
+        "32",
+        "--height",
+        "32",
+        "--quiet",
+        "-o",
+        exr.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", text(&o));
     let line = String::from_utf8_lossy(&o.stdout).to_string();
-    let secs: f64 = line.split(" spp in ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    let secs: f64 = line
+        .split(" spp in ")
+        .nth(1)
+        .unwrap()
+        .split(' ')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
     assert!((0.3..1.5).contains(&secs), "{line}");
 }
 
 #[test]
 fn bad_arguments_say_what_is_valid() {
     let out = scratch("x.exr");
-    let o = bidirlab(&["render", "cornell-box", "--param", "heuristic=balance", "-i", "nee", "-o", out.to_str().unwrap()]);
+    let o = bidirlab(&[
+        "render",
+        "cornell-box",
+        "--param",
+        "heuristic=balance",
+        "-i",
+        "nee",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
     let t = text(&o);
-    assert!(!o.status.success() && t.contains("unknown parameter 'heuristic'") && t.contains("max_depth, rr_depth, sampler"), "{t}");
-    let o = bidirlab(&["render", "cornell-box", "-i", "bdpt", "-o", out.to_str().unwrap()]);
+    assert!(
+        !o.status.success()
+            && t.contains("unknown parameter 'heuristic'")
+            && t.contains("max_depth, rr_depth, sampler"),
+        "{t}"
+    );
+    let o = bidirlab(&[
+        "render",
+        "cornell-box",
+        "-i",
+        "bdpt",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
     let t = text(&o);
-    assert!(!o.status.success() && t.contains("valid integrators: naive, nee, mis"), "{t}");
-    let o = bidirlab(&["render", "cornell-box", "-i", "mis", "-p", "heuristic=fixed:2", "-o", out.to_str().unwrap()]);
-    assert!(text(&o).contains("fixed:W with W in [0, 1]"), "{}", text(&o));
-    let o = bidirlab(&["render", "cornell-box", "-o", scratch("x.jpg").to_str().unwrap()]);
-    assert!(text(&o).contains("use .exr (linear) or .png (display)"), "{}", text(&o));
+    assert!(
+        !o.status.success() && t.contains("valid integrators: naive, nee, mis"),
+        "{t}"
+    );
+    let o = bidirlab(&[
+        "render",
+        "cornell-box",
+        "-i",
+        "mis",
+        "-p",
+        "heuristic=fixed:2",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        text(&o).contains("fixed:W with W in [0, 1]"),
+        "{}",
+        text(&o)
+    );
+    let o = bidirlab(&[
+        "render",
+        "cornell-box",
+        "-o",
+        scratch("x.jpg").to_str().unwrap(),
+    ]);
+    assert!(
+        text(&o).contains("use .exr (linear) or .png (display)"),
+        "{}",
+        text(&o)
+    );
     let o = bidirlab(&["render", "no-such-scene.gltf", "-o", out.to_str().unwrap()]);
     let t = text(&o);
-    assert!(t.contains("no-such-scene.gltf") && t.contains("not a built-in scene"), "{t}");
-    let o = bidirlab(&["compare", out.to_str().unwrap(), "tests/data/cornell-box.exr"]);
-    assert!(!o.status.success() && text(&o).contains("x.exr"), "{}", text(&o));
+    assert!(
+        t.contains("no-such-scene.gltf") && t.contains("not a built-in scene"),
+        "{t}"
+    );
+    let o = bidirlab(&[
+        "compare",
+        out.to_str().unwrap(),
+        "tests/data/cornell-box.exr",
+    ]);
+    assert!(
+        !o.status.success() && text(&o).contains("x.exr"),
+        "{}",
+        text(&o)
+    );
 }
 
 #[test]
@@ -75,7 +194,16 @@ fn info_describes_the_scene() {
     let o = bidirlab(&["info", "caustic-glass"]);
     let t = text(&o);
     assert!(o.status.success(), "{t}");
-    for want in ["triangles: ", "lambertian", "mirror", "smooth dielectric", "emissive triangles: 2", "punctual lights: 0", "camera: at", "ignored: nothing"] {
+    for want in [
+        "triangles: ",
+        "lambertian",
+        "mirror",
+        "smooth dielectric",
+        "emissive triangles: 2",
+        "punctual lights: 0",
+        "camera: at",
+        "ignored: nothing",
+    ] {
         assert!(t.contains(want), "missing '{want}' in:\n{t}");
     }
     let o = bidirlab(&["info", "--integrators"]);

@@ -241,3 +241,61 @@ fn srgb_base_color_texture_from_an_external_png() {
         other => panic!("{other:?}"),
     }
 }
+
+/// The Cornell box repacked as binary glTF (JSON chunk + BIN chunk) loads to the same scene.
+#[test]
+fn binary_gltf_loads() {
+    let mut v: Value =
+        serde_json::from_slice(&std::fs::read("assets/cornell-box.gltf").unwrap()).unwrap();
+    let uri = v["buffers"][0]["uri"].as_str().unwrap().to_string();
+    let b64 = uri.split(',').nth(1).unwrap();
+    let bin = decode_base64(b64);
+    v["buffers"][0].as_object_mut().unwrap().remove("uri");
+    let mut json_bytes = serde_json::to_vec(&v).unwrap();
+    while json_bytes.len() % 4 != 0 {
+        json_bytes.push(b' ');
+    }
+    let mut bin_bytes = bin.clone();
+    while bin_bytes.len() % 4 != 0 {
+        bin_bytes.push(0);
+    }
+    let total = 12 + 8 + json_bytes.len() + 8 + bin_bytes.len();
+    let mut glb = Vec::new();
+    glb.extend(b"glTF");
+    glb.extend(2u32.to_le_bytes());
+    glb.extend((total as u32).to_le_bytes());
+    glb.extend((json_bytes.len() as u32).to_le_bytes());
+    glb.extend(b"JSON");
+    glb.extend(&json_bytes);
+    glb.extend((bin_bytes.len() as u32).to_le_bytes());
+    glb.extend(b"BIN\0");
+    glb.extend(&bin_bytes);
+    let p = dir().join("cornell.glb");
+    std::fs::write(&p, &glb).unwrap();
+    let a = load(&p).unwrap();
+    let b = load(std::path::Path::new("assets/cornell-box.gltf")).unwrap();
+    assert_eq!(a.triangles.len(), b.triangles.len());
+    assert_eq!(a.triangles[7].p, b.triangles[7].p);
+    assert_eq!(a.lights.len(), 2);
+}
+
+fn decode_base64(s: &str) -> Vec<u8> {
+    let val = |c: u8| match c {
+        b'A'..=b'Z' => c - b'A',
+        b'a'..=b'z' => c - b'a' + 26,
+        b'0'..=b'9' => c - b'0' + 52,
+        b'+' => 62,
+        _ => 63,
+    };
+    let bytes: Vec<u8> = s.bytes().filter(|&c| c != b'=').collect();
+    let mut out = Vec::new();
+    for chunk in bytes.chunks(4) {
+        let n = chunk
+            .iter()
+            .fold(0u32, |acc, &c| (acc << 6) | val(c) as u32)
+            << (6 * (4 - chunk.len()));
+        let got = chunk.len() * 6 / 8;
+        out.extend(&n.to_be_bytes()[1..1 + got]);
+    }
+    out
+}

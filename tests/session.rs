@@ -10,7 +10,10 @@ use std::time::{Duration, Instant};
 fn wait_for(mut cond: impl FnMut() -> bool, what: &str) {
     let t = Instant::now();
     while !cond() {
-        assert!(t.elapsed() < Duration::from_secs(60), "timed out waiting for {what}");
+        assert!(
+            t.elapsed() < Duration::from_secs(60),
+            "timed out waiting for {what}"
+        );
         std::thread::sleep(Duration::from_millis(2));
     }
 }
@@ -29,7 +32,10 @@ fn accumulates_pauses_and_reports() {
     let a = session.stats();
     std::thread::sleep(Duration::from_millis(100));
     let b = session.stats();
-    assert!(b.paused && a.spp == b.spp && a.elapsed == b.elapsed, "a paused session renders nothing");
+    assert!(
+        b.paused && a.spp == b.spp && a.elapsed == b.elapsed,
+        "a paused session renders nothing"
+    );
     session.resume();
     wait_for(|| session.stats().spp > b.spp, "rendering to resume");
     let s = session.stats();
@@ -47,11 +53,21 @@ fn stop_and_restart_interrupt_a_long_pass() {
     wait_for(|| session.film().lock_band(0).passes >= 1, "the first band");
     session.stop();
     let film = session.film().clone();
-    let done = (0..film.band_count()).filter(|&b| film.lock_band(b).passes > 0).count();
-    assert!(done < film.band_count() / 2, "stop waited for the pass: {done} of {} bands", film.band_count());
-    let after: Vec<u64> = (0..film.band_count()).map(|b| film.lock_band(b).passes).collect();
+    let done = (0..film.band_count())
+        .filter(|&b| film.lock_band(b).passes > 0)
+        .count();
+    assert!(
+        done < film.band_count() / 2,
+        "stop waited for the pass: {done} of {} bands",
+        film.band_count()
+    );
+    let after: Vec<u64> = (0..film.band_count())
+        .map(|b| film.lock_band(b).passes)
+        .collect();
     std::thread::sleep(Duration::from_millis(50));
-    let later: Vec<u64> = (0..film.band_count()).map(|b| film.lock_band(b).passes).collect();
+    let later: Vec<u64> = (0..film.band_count())
+        .map(|b| film.lock_band(b).passes)
+        .collect();
     assert_eq!(after, later, "nothing renders after stop");
 
     // Restart with other settings: a new film with the new integrator's layers.
@@ -65,7 +81,9 @@ fn stop_and_restart_interrupt_a_long_pass() {
     assert_eq!(session.snapshot(0).width, 64);
 
     // Invalid settings are refused and the current render is kept.
-    let e = session.restart(RenderSettings::new("nope", 8, 8)).unwrap_err();
+    let e = session
+        .restart(RenderSettings::new("nope", 8, 8))
+        .unwrap_err();
     assert!(e.contains("valid integrators"), "{e}");
     assert_eq!(session.settings().integrator, "nee");
 }
@@ -83,5 +101,8 @@ fn images_do_not_depend_on_the_thread_count() {
     assert_eq!(run(1).pixels, run(2).pixels);
     let mut other_seed = settings("mis", 48, 40, 4, &[]);
     other_seed.seed = 7;
-    assert_ne!(render(&scene, other_seed).0.snapshot(0).pixels, run(2).pixels);
+    assert_ne!(
+        render(&scene, other_seed).0.snapshot(0).pixels,
+        run(2).pixels
+    );
 }
