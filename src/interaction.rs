@@ -103,6 +103,18 @@ impl SurfaceInteraction {
         self.bsdf.eval(lo, li) * (li.z.abs() * self.adjoint_correction(wo, wi, mode))
     }
 
+    /// f(wo, wi)·|cos θi| and the solid-angle density of sampling `wi` given `wo`, sharing
+    /// their frame changes: what a light sample needs for its contribution and MIS weight.
+    #[inline(always)]
+    pub fn eval_cos_and_pdf(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> (Color, f32) {
+        if !self.sides_agree(wo, wi) {
+            return (Color::ZERO, 0.0);
+        }
+        let (lo, li) = (self.shading.to_local(wo), self.shading.to_local(wi));
+        let f = self.bsdf.eval(lo, li) * (li.z.abs() * self.adjoint_correction(wo, wi, mode));
+        (f, self.bsdf.pdf(lo, li))
+    }
+
     /// Solid-angle density of sampling `wi` given `wo`.
     #[inline(always)]
     pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {

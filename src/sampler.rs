@@ -51,13 +51,19 @@ impl Sampler {
     #[inline]
     pub fn new(kind: SamplerKind, seed: u64, pixel: u64, index: u64) -> Self {
         let pixel_hash = mix64(seed ^ mix64(pixel.wrapping_add(0x9E37_79B9_7F4A_7C15))) as u32;
-        let stream = mix64(seed.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ pixel);
+        let pcg = match kind {
+            SamplerKind::Independent => {
+                let stream = mix64(seed.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ pixel);
+                Pcg32::new(
+                    mix64(stream ^ index.wrapping_mul(0xD1B5_4A32_D192_ED03)),
+                    stream,
+                )
+            }
+            SamplerKind::Sobol => Pcg32 { state: 0, inc: 1 }, // unused
+        };
         Sampler {
             kind,
-            pcg: Pcg32::new(
-                mix64(stream ^ index.wrapping_mul(0xD1B5_4A32_D192_ED03)),
-                stream,
-            ),
+            pcg,
             pixel_hash,
             index_reversed: (index as u32).reverse_bits(),
             dimension: 0,
@@ -72,7 +78,7 @@ impl Sampler {
                 let d = self.dimension;
                 self.dimension += 1;
                 let (i, hash) = self.shuffled_index(d);
-                to_unit_f32(sobol0_scrambled(i, hash_u32(hash ^ 0x0B5D_4E37)))
+                to_unit_f32(sobol0_scrambled(i, scramble_seed(hash, 0)))
             }
         }
     }
@@ -94,13 +100,21 @@ impl Sampler {
                 let d = self.dimension;
                 self.dimension += 2;
                 let (i, hash) = self.shuffled_index(d);
-                let x = sobol0_scrambled(i, hash_u32(hash ^ 0x0B5D_4E37));
-                let y =
-                    laine_karras(sobol1_reversed(i), hash_u32(hash ^ 0x3C6E_F372)).reverse_bits();
+                let x = sobol0_scrambled(i, scramble_seed(hash, 0));
+                let y = laine_karras(sobol1_reversed(i), scramble_seed(hash, 1)).reverse_bits();
                 Vec2::new(to_unit_f32(x), to_unit_f32(y))
             }
         }
     }
+}
+
+/// The scramble seed of coordinate `k` of a dimension pair, from the pair's hash: multiplying
+/// by distinct odd constants is a bijection that changes every high bit, where
+/// `laine_karras` reads its multiplier, so the coordinates' scrambles are unrelated.
+#[inline(always)]
+fn scramble_seed(pair_hash: u32, k: u32) -> u32 {
+    const ODD: [u32; 2] = [0x2C1B_3C6D, 0x297A_2D39];
+    (pair_hash ^ 0x0B5D_4E37).wrapping_mul(ODD[k as usize])
 }
 
 /// Largest f32 below one: keeps `u * n` strictly below `n` when picking among n items.

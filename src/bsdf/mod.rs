@@ -135,7 +135,7 @@ impl Bsdf {
     }
 
     /// f(wo, wi) of the non-delta lobes.
-    #[inline]
+    #[inline(always)]
     pub fn eval(&self, wo: Vec3, wi: Vec3) -> Color {
         let mut f = Color::ZERO;
         for i in 0..self.count {
@@ -145,7 +145,7 @@ impl Bsdf {
     }
 
     /// Solid-angle density with which [`Bsdf::sample`] returns `wi` (non-delta part).
-    #[inline]
+    #[inline(always)]
     pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
         let mut p = 0.0;
         for i in 0..self.count {

@@ -242,7 +242,7 @@ impl PathTracer {
             let connectable = !si.bsdf.is_delta();
             if connectable && self.strategy != Strategy::Naive {
                 if let Some(ls) = sample_li(scene, si.p, u_light_select, u_light) {
-                    let f = si.eval_cos(wo, ls.wi, TransportMode::Radiance);
+                    let (f, pdf_bsdf) = si.eval_cos_and_pdf(wo, ls.wi, TransportMode::Radiance);
                     if f.max_element() > 0.0 && ls.li.max_element() > 0.0 && ls.pdf > 0.0 {
                         let from = si.spawn_origin(ls.wi);
                         if !tracer.occluded(from, ls.point, hit.triangle, ls.triangle) {
@@ -252,7 +252,7 @@ impl PathTracer {
                                     let w = if ls.delta {
                                         1.0
                                     } else {
-                                        Self::mis_weight(h, ls.pdf, si.pdf(wo, ls.wi), false)
+                                        Self::mis_weight(h, ls.pdf, pdf_bsdf, false)
                                     };
                                     out[IMAGE] += w * contribution;
                                     if layers {

@@ -127,7 +127,7 @@ impl Material {
     ///   as Lambertian, which conserves energy.
     ///
     /// Every weight is a probability, so the mixture conserves energy when its parts do.
-    #[inline]
+    #[inline(always)]
     pub fn bsdf(&self, uv: Vec2, textures: &[Texture]) -> Bsdf {
         let color = match self.base_color_texture {
             Some(t) => self.base_color * textures[t as usize].lookup(uv),
