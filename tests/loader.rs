@@ -252,11 +252,11 @@ fn binary_gltf_loads() {
     let bin = decode_base64(b64);
     v["buffers"][0].as_object_mut().unwrap().remove("uri");
     let mut json_bytes = serde_json::to_vec(&v).unwrap();
-    while json_bytes.len() % 4 != 0 {
+    while !json_bytes.len().is_multiple_of(4) {
         json_bytes.push(b' ');
     }
     let mut bin_bytes = bin.clone();
-    while bin_bytes.len() % 4 != 0 {
+    while !bin_bytes.len().is_multiple_of(4) {
         bin_bytes.push(0);
     }
     let total = 12 + 8 + json_bytes.len() + 8 + bin_bytes.len();
