@@ -60,6 +60,26 @@ fn guarded(path: &Path, f: impl FnOnce() -> Result<Scene, String>) -> Result<Sce
     })
 }
 
+/// URI percent-decoding (RFC 3986 §2.1), as the gltf crate applies to file references.
+fn percent_decode(uri: &str) -> String {
+    let bytes = uri.as_bytes();
+    let mut out = Vec::with_capacity(bytes.len());
+    let mut i = 0;
+    while i < bytes.len() {
+        let hex = |b: u8| (b as char).to_digit(16);
+        if bytes[i] == b'%' && i + 2 < bytes.len() {
+            if let (Some(h), Some(l)) = (hex(bytes[i + 1]), hex(bytes[i + 2])) {
+                out.push((h * 16 + l) as u8);
+                i += 3;
+                continue;
+            }
+        }
+        out.push(bytes[i]);
+        i += 1;
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
 fn describe(e: gltf::Error) -> String {
     match e {
         gltf::Error::Deserialize(e) => {
@@ -90,12 +110,17 @@ fn import(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Scene, String
         if uri.starts_with("data:") {
             return Ok(());
         }
+        if let Some((scheme, _)) = uri.split_once("://") {
+            if scheme != "file" {
+                return Err(format!("{what} refers to '{uri}': only files and data: URIs are supported"));
+            }
+        }
         let Some(base) = base else {
             return Err(format!(
                 "{what} refers to the external file '{uri}', which an embedded scene cannot have"
             ));
         };
-        let decoded = uri.replace("%20", " ");
+        let decoded = percent_decode(uri.strip_prefix("file://").unwrap_or(uri));
         let file = base.join(&decoded);
         if file.is_file() {
             Ok(())
@@ -117,8 +142,12 @@ fn import(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Scene, String
         }
     }
     let buffers = gltf::import_buffers(&document, base, blob).map_err(describe)?;
-    let images = gltf::import_images(&document, base.or(Some(Path::new("."))), &buffers)
-        .map_err(|e| format!("an image cannot be decoded: {}", describe(e)))?;
+    let mut images = Vec::new();
+    for img in document.images() {
+        let data = gltf::image::Data::from_source(img.source(), base.or(Some(Path::new("."))), &buffers)
+            .map_err(|e| format!("image {} cannot be decoded: {}", img.index(), describe(e)))?;
+        images.push(data);
+    }
 
     let mut b = SceneBuilder::new(name);
     let mut ignored = BTreeSet::new();
@@ -210,12 +239,13 @@ fn import(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Scene, String
             mat.base_color_texture = Some(texture_of(info, true)?);
         }
         if let Some(info) = m.emissive_texture() {
-            if info.tex_coord() != tex_coord && mat.base_color_texture.is_some() {
+            if mat.base_color_texture.is_none() {
+                tex_coord = info.tex_coord();
+            } else if info.tex_coord() != tex_coord {
                 ignored.insert(format!(
-                    "{label}: emissive texture on a second texCoord set (uses the base colour's)"
+                    "{label}: emissive texture on a second texCoord set (it uses the base colour's)"
                 ));
             }
-            tex_coord = info.tex_coord();
             mat.emissive_texture = Some(texture_of(info, true)?);
         }
         if m.normal_texture().is_some() {
@@ -240,6 +270,11 @@ fn import(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Scene, String
         {
             ignored.insert(format!("{label}: transmission texture"));
         }
+        if mat.metallic < 1.0 && mat.transmission < 1.0 && mat.roughness < 1.0 {
+            ignored.insert(format!(
+                "{label}: the specular layer of its non-metal part (roughness < 1): rendered Lambertian"
+            ));
+        }
         if mat.transmission > 0.0 && mat.roughness > 0.0 {
             ignored.insert(format!(
                 "{label}: roughness of a transmissive material (smooth glass is used)"
@@ -257,6 +292,9 @@ fn import(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Scene, String
     });
     tex_coord_of_material.push(0);
     b.textures = textures;
+    if document.meshes().flat_map(|m| m.primitives().collect::<Vec<_>>()).any(|p| p.material().index().is_none()) {
+        b.notes.push("primitives without a material use glTF's default: white, metallic 1, roughness 1 (a rough GGX conductor, α = 1)".into());
+    }
 
     // Walk the scene graph.
     let scene = document
@@ -273,11 +311,20 @@ fn import(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Scene, String
     let mut stack: Vec<(gltf::Node, Mat4, usize)> =
         scene.nodes().map(|n| (n, Mat4::IDENTITY, 0)).collect();
     stack.reverse();
+    // glTF nodes form disjoint trees; a node reached twice (shared or in a cycle) would
+    // otherwise be instanced again and again, exponentially in the depth.
+    let mut visited = vec![false; document.nodes().len()];
     let mut camera = None;
     let mut cameras_seen = 0;
     while let Some((node, parent, depth)) = stack.pop() {
-        if depth > 256 {
-            return Err("the node hierarchy is deeper than 256 levels (a cycle?)".into());
+        if std::mem::replace(&mut visited[node.index()], true) {
+            return Err(format!(
+                "node {} is reached twice: it has two parents or is in a cycle (glTF nodes must form trees)",
+                node.index()
+            ));
+        }
+        if depth > 1024 {
+            return Err("the node hierarchy is deeper than 1024 levels".into());
         }
         let local = Mat4::from_cols_array_2d(&node.transform().matrix());
         let world = parent * local;
@@ -286,14 +333,7 @@ fn import(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Scene, String
         }
         if let Some(mesh) = node.mesh() {
             for prim in mesh.primitives() {
-                add_primitive(
-                    &mut b,
-                    &buffers,
-                    &prim,
-                    world,
-                    default_material,
-                    &tex_coord_of_material,
-                )
+                add_primitive(&mut b, &buffers, &prim, world, default_material, &tex_coord_of_material, &mut ignored)
                 .map_err(|e| {
                     format!(
                         "mesh {} ('{}') primitive {}: {e}",
@@ -386,15 +426,15 @@ fn top_level_resolution(document: &gltf::Document) -> Result<Option<(u32, u32)>,
     let Some(res) = value.get("resolution") else {
         return Ok(None);
     };
-    let dims: Option<Vec<u32>> = res.as_array().map(|a| {
-        a.iter()
-            .filter_map(|v| v.as_u64().map(|x| x as u32))
-            .collect()
-    });
+    let dims: Option<Vec<u64>> = res
+        .as_array()
+        .and_then(|a| a.iter().map(|v| v.as_u64()).collect());
     match dims.as_deref() {
-        Some(&[w, h]) if w > 0 && h > 0 && w <= 16384 && h <= 16384 => Ok(Some((w, h))),
+        Some(&[w, h]) if (1..=16384).contains(&w) && (1..=16384).contains(&h) => {
+            Ok(Some((w as u32, h as u32)))
+        }
         _ => Err(format!(
-            "extras.resolution must be [width, height] in pixels, found {res}"
+            "extras.resolution must be [width, height] in pixels (1 to 16384), found {res}"
         )),
     }
 }
@@ -464,6 +504,36 @@ fn decode_image(
     })
 }
 
+/// More vertices or indices than this in one accessor is taken for a corrupt file rather than
+/// allocated (2^28 elements: 3 GiB of positions).
+const MAX_ACCESSOR_COUNT: usize = 1 << 28;
+
+/// Checks an accessor's element count and that its elements lie inside its buffer view, before
+/// the gltf crate allocates and reads them (a sparse accessor without a view is filled with
+/// `count` zeros, whatever that count says).
+fn check_accessor(a: &gltf::Accessor, what: &str) -> Result<(), String> {
+    let count = a.count();
+    if count == 0 || count > MAX_ACCESSOR_COUNT {
+        return Err(format!(
+            "accessor {} ({what}) has {count} elements (1 to {MAX_ACCESSOR_COUNT} allowed)",
+            a.index()
+        ));
+    }
+    if let Some(view) = a.view() {
+        let stride = view.stride().unwrap_or(a.size());
+        let end = a.offset() as u128 + stride as u128 * (count as u128 - 1) + a.size() as u128;
+        if end > view.length() as u128 {
+            return Err(format!(
+                "accessor {} ({what}) reads {end} bytes of buffer view {}, which has {}",
+                a.index(),
+                view.index(),
+                view.length()
+            ));
+        }
+    }
+    Ok(())
+}
+
 fn add_primitive(
     b: &mut SceneBuilder,
     buffers: &[gltf::buffer::Data],
@@ -471,6 +541,7 @@ fn add_primitive(
     world: Mat4,
     default_material: u32,
     tex_coord_of_material: &[u32],
+    ignored: &mut BTreeSet<String>,
 ) -> Result<(), String> {
     let mode = prim.mode();
     if !matches!(
@@ -480,6 +551,12 @@ fn add_primitive(
         return Err(format!(
             "{mode:?} primitives are not supported (only triangles)"
         ));
+    }
+    for (semantic, accessor) in prim.attributes() {
+        check_accessor(&accessor, &format!("{semantic:?}"))?;
+    }
+    if let Some(indices) = prim.indices() {
+        check_accessor(&indices, "indices")?;
     }
     let reader = prim.reader(|buf| buffers.get(buf.index()).map(|d| &d.0[..]));
     let positions: Vec<Vec3> = reader
@@ -501,6 +578,14 @@ fn add_primitive(
         .read_tex_coords(tex_coord)
         .map(|t| t.into_f32().map(Vec2::from).collect());
     let count = positions.len();
+    let textured = b.materials.get(material as usize).is_some_and(|m| {
+        m.base_color_texture.is_some() || m.emissive_texture.is_some()
+    });
+    if textured && uvs.is_none() {
+        ignored.insert(format!(
+            "a textured primitive without TEXCOORD_{tex_coord} (its texture is read at uv = 0)"
+        ));
+    }
     if normals.as_ref().is_some_and(|n| n.len() != count) {
         return Err("NORMAL has a different count than POSITION".into());
     }
@@ -517,10 +602,18 @@ fn add_primitive(
         return Err(format!("index {bad} is out of range ({count} vertices)"));
     }
     let triangles: Vec<[u32; 3]> = match mode {
-        Mode::Triangles => indices
-            .chunks_exact(3)
-            .map(|c| [c[0], c[1], c[2]])
-            .collect(),
+        Mode::Triangles => {
+            if indices.len() % 3 != 0 {
+                ignored.insert(format!(
+                    "{} trailing index(es) of a TRIANGLES primitive (not a multiple of 3)",
+                    indices.len() % 3
+                ));
+            }
+            indices
+                .chunks_exact(3)
+                .map(|c| [c[0], c[1], c[2]])
+                .collect()
+        }
         Mode::TriangleStrip => (2..indices.len())
             .map(|i| {
                 if i % 2 == 0 {

@@ -96,19 +96,13 @@ impl Material {
     }
 
     pub fn model(&self) -> MaterialModel {
-        let pure = |x: f32| x == 0.0 || x == 1.0;
         if self.transmission >= 1.0 {
-            return MaterialModel::Dielectric;
-        }
-        if self.transmission > 0.0 || !pure(self.metallic) {
-            return MaterialModel::Blend;
-        }
-        if self.metallic == 0.0 {
-            if self.roughness >= 1.0 {
-                MaterialModel::Lambertian
-            } else {
-                MaterialModel::Blend
-            }
+            MaterialModel::Dielectric
+        } else if self.transmission > 0.0 || (self.metallic > 0.0 && self.metallic < 1.0) {
+            MaterialModel::Blend
+        } else if self.metallic <= 0.0 {
+            // Whatever the roughness: a non-metal's specular layer is not modelled.
+            MaterialModel::Lambertian
         } else if self.roughness <= 0.0 {
             MaterialModel::Mirror
         } else {
