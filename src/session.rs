@@ -91,6 +91,10 @@ struct RunState {
     cancel: AtomicBool,
     paused: AtomicBool,
     finished: AtomicBool,
+    /// True while a pass is running: a pause has taken effect once it is false.
+    busy: AtomicBool,
+    /// Passes started (or resumed after a pause): tells a caller that rendering has restarted.
+    starts: AtomicU64,
     elapsed_nanos: AtomicU64,
     totals: PassTotals,
 }
@@ -142,6 +146,8 @@ impl RenderSession {
             cancel: AtomicBool::new(false),
             paused: AtomicBool::new(false),
             finished: AtomicBool::new(false),
+            busy: AtomicBool::new(false),
+            starts: AtomicU64::new(0),
             elapsed_nanos: AtomicU64::new(0),
             totals: PassTotals::default(),
         });
@@ -163,7 +169,8 @@ impl RenderSession {
                 let mut pass = 0u64;
                 while !state2.cancel.load(Ordering::Relaxed) {
                     if state2.paused.load(Ordering::Relaxed) {
-                        std::thread::sleep(Duration::from_millis(5));
+                        // `resume` unparks this thread, so rendering restarts at once.
+                        std::thread::park_timeout(Duration::from_millis(5));
                         continue;
                     }
                     let elapsed = state2.elapsed_nanos.load(Ordering::Relaxed) as f64 * 1e-9;
@@ -171,9 +178,18 @@ impl RenderSession {
                         state2.finished.store(true, Ordering::Relaxed);
                         break;
                     }
+                    // Busy before looking at the pause flag once more (both SeqCst): either
+                    // `pause_and_wait` sees busy and waits, or this thread sees the pause.
+                    state2.busy.store(true, Ordering::SeqCst);
+                    if state2.paused.load(Ordering::SeqCst) {
+                        state2.busy.store(false, Ordering::SeqCst);
+                        continue;
+                    }
+                    state2.starts.fetch_add(1, Ordering::SeqCst);
                     let t0 = Instant::now();
                     let done = pool.install(|| render_pass(&ctx, &film2, pass, &stop, &state2.totals));
                     state2.elapsed_nanos.fetch_add(t0.elapsed().as_nanos() as u64, Ordering::Relaxed);
+                    state2.busy.store(false, Ordering::SeqCst);
                     if done {
                         pass += 1;
                     }
@@ -228,8 +244,28 @@ impl RenderSession {
         self.run.state.paused.store(true, Ordering::Relaxed);
     }
 
+    /// Pauses and returns once no pass is running (at most one band's work later): the film
+    /// is settled and `stats().elapsed` counts exactly the render time behind a snapshot taken
+    /// now. Used by checkpoints that must not cost render time (`converge`).
+    pub fn pause_and_wait(&self) {
+        self.run.state.paused.store(true, Ordering::SeqCst);
+        let running = || self.run.thread.as_ref().is_some_and(|t| !t.is_finished());
+        while self.run.state.busy.load(Ordering::SeqCst) && running() {
+            std::thread::sleep(Duration::from_micros(100));
+        }
+    }
+
+    /// How many times a pass has started, counting a pass resumed after a pause anew: once it
+    /// has moved on from its value at a `resume`, rendering is under way again.
+    pub fn pass_starts(&self) -> u64 {
+        self.run.state.starts.load(Ordering::SeqCst)
+    }
+
     pub fn resume(&self) {
-        self.run.state.paused.store(false, Ordering::Relaxed);
+        self.run.state.paused.store(false, Ordering::SeqCst);
+        if let Some(t) = &self.run.thread {
+            t.thread().unpark();
+        }
     }
 
     pub fn is_paused(&self) -> bool {
