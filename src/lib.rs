@@ -8,6 +8,7 @@
 pub mod accel;
 pub mod bsdf;
 pub mod camera;
+pub mod converge;
 pub mod film;
 pub mod image_io;
 pub mod integrators;

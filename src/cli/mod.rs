@@ -2,6 +2,7 @@ use bidirlab::scene::builtin;
 use clap::{Parser, Subcommand};
 
 mod commands;
+mod converge;
 
 #[derive(Parser)]
 #[command(name = "bidirlab", version, about = "Explore light transport: progressive CPU path tracing and its relatives")]
@@ -73,6 +74,10 @@ enum Command {
         #[arg(long)]
         integrators: bool,
     },
+    /// Run integrators for equal time against a reference: error over time, plots, summary
+    Converge(converge::ConvergeArgs),
+    /// Regenerate docs/tradeoffs.md: every integrator on every built-in scene
+    Report(converge::ReportArgs),
 }
 
 pub fn run() -> i32 {
@@ -106,6 +111,8 @@ pub fn run() -> i32 {
         }) => commands::render(&scene, &args, spp, time, &output, exposure, quiet),
         Some(Command::Compare { image, reference }) => commands::compare(&image, &reference),
         Some(Command::Info { scene, integrators }) => commands::info(scene.as_deref(), integrators),
+        Some(Command::Converge(args)) => converge::converge(&args),
+        Some(Command::Report(args)) => converge::report(&args),
     };
     match result {
         Ok(()) => 0,

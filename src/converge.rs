@@ -1,0 +1,1170 @@
+//! Speed against accuracy: error checkpoints over render time, the convergence slope, and the
+//! time each integrator needs to reach a common error.
+//!
+//! The pieces are usable one at a time, so that the `converge` command, the report generator
+//! (`report`) and the viewer's live error plot share them:
+//!
+//! - [`Curve`] holds one render's [`Checkpoint`]s; [`Curve::checkpoint`] takes one from a live
+//!   [`RenderSession`]: it pauses the session, waits for the pass in flight to settle, snapshots
+//!   and scores the image against the reference, and resumes. The pause keeps the snapshot and
+//!   scoring out of the render-time figure (`Stats::elapsed` excludes paused time); the wall time
+//!   they took is kept in [`Checkpoint::overhead`].
+//! - [`log_schedule`] spaces checkpoints evenly in log time; [`run_one`] drives one integrator
+//!   through such a schedule.
+//! - [`fit_log_log`] is the least-squares line through (ln t, ln relMSE): its slope is −1 for an
+//!   unbiased Monte Carlo estimator whose error is all variance (variance ∝ 1/samples ∝ 1/time).
+//! - [`Curve::time_to`] interpolates the curve (linearly in log-log) to the time at which it
+//!   falls below a target relMSE for good; [`Summary`] puts every run against the common target.
+//! - [`output`] writes the CSV, the summary table, the plot and the equal-time strip;
+//!   [`report`] generates `docs/tradeoffs.md` from the built-in scenes.
+
+pub mod output;
+pub mod plot;
+pub mod report;
+
+use crate::film::LayerImage;
+use crate::integrators;
+use crate::metrics;
+use crate::scene::Scene;
+use crate::session::{RenderSession, RenderSettings, Stats};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// The issue's floor on checkpoints per run.
+pub const MIN_CHECKPOINTS: usize = 20;
+/// Checkpoints per run unless told otherwise.
+pub const DEFAULT_CHECKPOINTS: usize = 24;
+
+/// The error of one render at one moment.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Checkpoint {
+    /// Render seconds behind this image (paused time excluded).
+    pub elapsed: f64,
+    /// Samples per pixel every pixel has.
+    pub spp: u64,
+    /// Camera samples taken in all.
+    pub samples: u64,
+    pub rmse: f64,
+    pub rel_mse: f64,
+    /// Mean absolute percentage error where the reference is positive, in percent.
+    pub mape: f64,
+    /// Samples rejected so far for a NaN or infinite value.
+    pub dropped: u64,
+    /// Wall seconds spent snapshotting and scoring for this checkpoint (not in `elapsed`).
+    pub overhead: f64,
+}
+
+impl Checkpoint {
+    /// Scores `image` against `reference` with the render's statistics.
+    pub fn score(
+        stats: &Stats,
+        image: &LayerImage,
+        reference: &LayerImage,
+    ) -> Result<Self, String> {
+        let m = metrics::compare(image, reference)?;
+        Ok(Checkpoint {
+            elapsed: stats.elapsed,
+            spp: stats.spp,
+            samples: stats.samples,
+            rmse: m.rmse,
+            rel_mse: m.rel_mse,
+            mape: m.mape,
+            dropped: stats.dropped,
+            overhead: 0.0,
+        })
+    }
+
+    /// Whether this checkpoint can stand on a log-log plot and in a fit: a whole pass behind
+    /// it, and positive, finite time and error.
+    pub fn usable(&self) -> bool {
+        self.spp >= 1
+            && self.elapsed > 0.0
+            && self.elapsed.is_finite()
+            && self.rel_mse > 0.0
+            && self.rel_mse.is_finite()
+    }
+}
+
+/// A least-squares line through (ln t, ln relMSE).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Fit {
+    pub slope: f64,
+    /// ln relMSE at t = 1 s.
+    pub intercept: f64,
+    /// Coefficient of determination: near 1 for a straight curve, lower for a jagged one.
+    pub r2: f64,
+    pub points: usize,
+}
+
+impl Fit {
+    /// The fitted relMSE at `t` seconds.
+    pub fn at(&self, t: f64) -> f64 {
+        (self.intercept + self.slope * t.ln()).exp()
+    }
+}
+
+/// Fits ln e = a + b ln t by least squares over the points with positive, finite t and e.
+/// None for fewer than two such points or when they all share one time.
+pub fn fit_log_log(points: impl IntoIterator<Item = (f64, f64)>) -> Option<Fit> {
+    let pts: Vec<(f64, f64)> = points
+        .into_iter()
+        .filter(|&(t, e)| t > 0.0 && e > 0.0 && t.is_finite() && e.is_finite())
+        .map(|(t, e)| (t.ln(), e.ln()))
+        .collect();
+    if pts.len() < 2 {
+        return None;
+    }
+    let n = pts.len() as f64;
+    let mx = pts.iter().map(|p| p.0).sum::<f64>() / n;
+    let my = pts.iter().map(|p| p.1).sum::<f64>() / n;
+    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let syy: f64 = pts.iter().map(|p| (p.1 - my).powi(2)).sum();
+    if sxx <= 1e-18 * n {
+        return None;
+    }
+    let slope = sxy / sxx;
+    let r2 = if syy > 0.0 {
+        (sxy * sxy / (sxx * syy)).clamp(0.0, 1.0)
+    } else {
+        1.0
+    };
+    let fit = Fit {
+        slope,
+        intercept: my - slope * mx,
+        r2,
+        points: pts.len(),
+    };
+    (fit.slope.is_finite() && fit.intercept.is_finite()).then_some(fit)
+}
+
+/// When a curve reaches a target error.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TimeToTarget {
+    pub seconds: f64,
+    /// The curve was below the target from its first checkpoint on, so the time was
+    /// extrapolated backwards along the fitted line (or is the first checkpoint's, at most).
+    pub extrapolated: bool,
+}
+
+/// `n` times from `first` to `last` seconds, evenly spaced in log time (both ends included).
+pub fn log_schedule(first: f64, last: f64, n: usize) -> Vec<f64> {
+    if n == 0 || !(first > 0.0 && last.is_finite()) {
+        return Vec::new();
+    }
+    if n == 1 || last <= first {
+        return vec![last.max(first)];
+    }
+    let ratio = last / first;
+    (0..n)
+        .map(|i| {
+            if i + 1 == n {
+                last
+            } else {
+                first * ratio.powf(i as f64 / (n - 1) as f64)
+            }
+        })
+        .collect()
+}
+
+/// For open-ended renders (the viewer): when to take the next checkpoint after one at
+/// `elapsed` render seconds, `per_decade` of them per factor of ten in time (from 1 ms on).
+pub fn next_due(elapsed: f64, per_decade: usize) -> f64 {
+    let e = if elapsed.is_finite() {
+        elapsed.max(1e-3)
+    } else {
+        1e-3
+    };
+    e * 10f64.powf(1.0 / per_decade.max(1) as f64)
+}
+
+/// One render's checkpoints, in time order.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Curve {
+    pub label: String,
+    pub checkpoints: Vec<Checkpoint>,
+}
+
+impl Curve {
+    pub fn new(label: &str) -> Self {
+        Curve {
+            label: label.to_string(),
+            checkpoints: Vec::new(),
+        }
+    }
+
+    /// Appends a checkpoint (kept in time order: one older than the last replaces the curve,
+    /// which is what a restarted render in the viewer needs).
+    pub fn push(&mut self, c: Checkpoint) {
+        if self
+            .checkpoints
+            .last()
+            .is_some_and(|l| c.elapsed < l.elapsed)
+        {
+            self.checkpoints.clear();
+        }
+        self.checkpoints.push(c);
+    }
+
+    /// Scores the paused `session` (the caller paused it with
+    /// [`RenderSession::pause_and_wait`]) and appends the checkpoint; returns it with the
+    /// image it scored.
+    pub fn checkpoint_paused(
+        &mut self,
+        session: &RenderSession,
+        reference: &LayerImage,
+    ) -> Result<(Checkpoint, LayerImage), String> {
+        let t0 = Instant::now();
+        let stats = session.stats();
+        let image = session.snapshot(0);
+        let mut c = Checkpoint::score(&stats, &image, reference)?;
+        c.overhead = t0.elapsed().as_secs_f64();
+        self.push(c);
+        Ok((c, image))
+    }
+
+    /// Takes a checkpoint of a live session without costing it render time: pauses it, waits
+    /// for the pass in flight, scores the snapshot, and resumes it (unless it was paused
+    /// before, as the viewer's user may have done).
+    pub fn checkpoint(
+        &mut self,
+        session: &RenderSession,
+        reference: &LayerImage,
+    ) -> Result<(Checkpoint, LayerImage), String> {
+        let was_paused = session.is_paused();
+        session.pause_and_wait();
+        let result = self.checkpoint_paused(session, reference);
+        if !was_paused {
+            session.resume();
+        }
+        result
+    }
+
+    pub fn last(&self) -> Option<&Checkpoint> {
+        self.checkpoints.last()
+    }
+
+    /// The usable checkpoints as (seconds, relMSE).
+    pub fn points(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
+        self.checkpoints
+            .iter()
+            .filter(|c| c.usable())
+            .map(|c| (c.elapsed, c.rel_mse))
+    }
+
+    /// The least-squares slope of ln relMSE against ln t over the usable checkpoints.
+    pub fn fit(&self) -> Option<Fit> {
+        fit_log_log(self.points())
+    }
+
+    /// The same fit against camera samples instead of seconds: the statistical rate alone,
+    /// free of changes in throughput (a machine busy with other work renders fewer samples a
+    /// second, which bends the curve in time but not in samples).
+    pub fn fit_samples(&self) -> Option<Fit> {
+        fit_log_log(
+            self.checkpoints
+                .iter()
+                .filter(|c| c.usable())
+                .map(|c| (c.samples as f64, c.rel_mse)),
+        )
+    }
+
+    /// Total snapshot and scoring time of this curve's checkpoints.
+    pub fn overhead(&self) -> f64 {
+        self.checkpoints.iter().map(|c| c.overhead).sum()
+    }
+
+    /// The render time from which the curve stays at or below `target`: the crossing after
+    /// its last checkpoint above the target, interpolated linearly in (ln t, ln relMSE).
+    /// None if the curve never gets there (or the target is not a positive number).
+    pub fn time_to(&self, target: f64) -> Option<TimeToTarget> {
+        if !(target > 0.0 && target.is_finite()) {
+            return None;
+        }
+        let pts: Vec<(f64, f64)> = self.points().collect();
+        let &(_, e_end) = pts.last()?;
+        if e_end > target {
+            return None;
+        }
+        match pts.iter().rposition(|&(_, e)| e > target) {
+            Some(i) => {
+                let ((t0, e0), (t1, e1)) = (pts[i], pts[i + 1]);
+                let (l0, l1, lt) = (e0.ln(), e1.ln(), target.ln());
+                let f = if l0 > l1 {
+                    ((l0 - lt) / (l0 - l1)).clamp(0.0, 1.0)
+                } else {
+                    1.0
+                };
+                let seconds = (t0.ln() + f * (t1.ln() - t0.ln())).exp();
+                Some(TimeToTarget {
+                    seconds,
+                    extrapolated: false,
+                })
+            }
+            None => {
+                // Below the target from the first checkpoint: go back along the fitted line,
+                // never past the first checkpoint's time.
+                let (t_first, e_first) = pts[0];
+                let back = self
+                    .fit()
+                    .filter(|f| f.slope < 0.0)
+                    .map(|f| t_first * (target / e_first).powf(1.0 / f.slope))
+                    .filter(|s| s.is_finite() && *s > 0.0)
+                    .unwrap_or(t_first);
+                Some(TimeToTarget {
+                    seconds: back.min(t_first),
+                    extrapolated: true,
+                })
+            }
+        }
+    }
+}
+
+/// One entry of an integrator list: its label (as the user wrote it), the registry name, and
+/// its own parameters.
+#[derive(Clone, Debug, PartialEq)]
+pub struct IntegratorSpec {
+    pub label: String,
+    pub name: String,
+    pub params: Vec<(String, String)>,
+}
+
+/// Parses `naive,nee,mis:heuristic=power` (entries split at commas; an entry's parameters
+/// follow its name after colons, `name:key=value:key=value`). A colon inside a value is kept
+/// when what follows it has no `=`, so `mis:heuristic=fixed:0.5` works. Every name and
+/// parameter is checked against the registry.
+pub fn parse_integrator_list(list: &str) -> Result<Vec<IntegratorSpec>, String> {
+    let mut out: Vec<IntegratorSpec> = Vec::new();
+    for entry in list.split(',').map(str::trim) {
+        if entry.is_empty() {
+            return Err(format!("--integrators '{list}': an empty entry"));
+        }
+        let mut parts = entry.split(':');
+        let name = parts.next().unwrap_or_default().trim().to_string();
+        let mut params: Vec<(String, String)> = Vec::new();
+        for part in parts {
+            match part.split_once('=') {
+                Some((k, v)) => params.push((k.trim().to_string(), v.trim().to_string())),
+                None => match params.last_mut() {
+                    Some((_, v)) => {
+                        v.push(':');
+                        v.push_str(part.trim());
+                    }
+                    None => {
+                        return Err(format!(
+                            "--integrators entry '{entry}': expected NAME:KEY=VALUE[:KEY=VALUE...]"
+                        ))
+                    }
+                },
+            }
+        }
+        integrators::create(&name, &params)
+            .map_err(|e| format!("--integrators entry '{entry}': {e}"))?;
+        if out.iter().any(|s| s.label == entry) {
+            return Err(format!("--integrators: '{entry}' is listed twice"));
+        }
+        out.push(IntegratorSpec {
+            label: entry.to_string(),
+            name,
+            params,
+        });
+    }
+    Ok(out)
+}
+
+/// Settings for one entry: `base` (size, seed, threads, shared parameters) with the entry's
+/// integrator, the shared parameters it declares, and its own parameters over them.
+/// A shared parameter that no entry declares is reported by [`check_shared_params`].
+pub fn settings_for(
+    spec: &IntegratorSpec,
+    base: &RenderSettings,
+    shared: &[(String, String)],
+) -> Result<RenderSettings, String> {
+    let info = integrators::find(&spec.name)?;
+    let declared: Vec<&str> = (info.params)().iter().map(|p| p.name).collect();
+    let mut s = base.clone();
+    s.integrator = spec.name.clone();
+    s.params = Vec::new();
+    s.spp_limit = None;
+    s.time_limit = None;
+    for (k, v) in shared.iter().chain(&spec.params) {
+        if declared.contains(&k.as_str()) || spec.params.iter().any(|(pk, _)| pk == k) {
+            s = s.with_param(k, v);
+        }
+    }
+    integrators::create(&s.integrator, &s.params).map_err(|e| format!("{}: {e}", spec.label))?;
+    Ok(s)
+}
+
+/// Errors for shared `--param`s that none of `specs` declares (a typo would otherwise be
+/// ignored silently).
+pub fn check_shared_params(
+    specs: &[IntegratorSpec],
+    shared: &[(String, String)],
+) -> Result<(), String> {
+    for (k, _) in shared {
+        let used = specs.iter().any(|s| {
+            integrators::find(&s.name).is_ok_and(|info| (info.params)().iter().any(|p| p.name == k))
+        });
+        if !used {
+            return Err(format!(
+                "--param {k}: none of the integrators has this parameter"
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The longest path an integrator's settings allow.
+pub fn max_depth_of(settings: &RenderSettings) -> Result<i64, String> {
+    let (_, values) = integrators::create(&settings.integrator, &settings.params)?;
+    Ok(values.int("max_depth"))
+}
+
+/// The image every run is scored against, and where it came from.
+#[derive(Clone, Debug)]
+pub struct Reference {
+    pub image: LayerImage,
+    /// One line for people: what made it (printed, and written into the summary).
+    pub description: String,
+    /// Its own noise as a relMSE contribution, when known (a rendered reference's
+    /// variance of the mean, weighted as relMSE weighs errors). Errors below a few times
+    /// this are the reference's, not the run's.
+    pub noise_floor: Option<f64>,
+}
+
+/// A converged image shipped with a built-in scene.
+pub struct BuiltinReference {
+    pub scene: &'static str,
+    pub file: &'static str,
+    pub description: &'static str,
+    bytes: &'static [u8],
+}
+
+/// The Mitsuba 3 references of the built-in scenes (`tests/data`, copied from the shared
+/// reference set). They use unlimited depth, which a max depth of 64 does not tell apart.
+pub const BUILTIN_REFERENCES: &[BuiltinReference] = &[
+    BuiltinReference {
+        scene: "cornell-box",
+        file: "tests/data/cornell-box.exr",
+        description: "Mitsuba 3 path tracer, unlimited depth, 9216 spp",
+        bytes: include_bytes!("../tests/data/cornell-box.exr"),
+    },
+    BuiltinReference {
+        scene: "caustic-glass",
+        file: "tests/data/caustic-glass.exr",
+        description: "Mitsuba 3 path tracer (8192 spp) on glass and mirror pixels, its light tracer (5120 spp) elsewhere, unlimited depth",
+        bytes: include_bytes!("../tests/data/caustic-glass.exr"),
+    },
+];
+
+/// The depth from which the shipped (unlimited-depth) references apply.
+pub const BUILTIN_REFERENCE_MIN_DEPTH: i64 = 64;
+
+impl BuiltinReference {
+    pub fn find(scene: &str) -> Option<&'static BuiltinReference> {
+        BUILTIN_REFERENCES.iter().find(|r| r.scene == scene)
+    }
+
+    pub fn image(&self) -> Result<LayerImage, String> {
+        let img = image::load_from_memory_with_format(self.bytes, image::ImageFormat::OpenExr)
+            .map_err(|e| format!("{}: cannot decode: {e}", self.file))?
+            .to_rgb32f();
+        Ok(LayerImage {
+            width: img.width(),
+            height: img.height(),
+            pixels: img
+                .pixels()
+                .map(|p| crate::Color::new(p[0], p[1], p[2]))
+                .collect(),
+        })
+    }
+
+    /// The reference at `width`×`height`, if that size divides the shipped one by a whole
+    /// factor in both directions (box-downsampled: with the box pixel filter of `SCENES.md` a
+    /// pixel of the smaller image is exactly the mean of the k×k pixels it covers).
+    pub fn at_size(&self, width: u32, height: u32) -> Result<Option<Reference>, String> {
+        let full = self.image()?;
+        let Some(image) = downsample_box(&full, width, height) else {
+            return Ok(None);
+        };
+        let k = full.width / width;
+        let size = if k == 1 {
+            String::new()
+        } else {
+            format!(
+                ", box-downsampled {}×{} → {width}×{height}",
+                full.width, full.height
+            )
+        };
+        Ok(Some(Reference {
+            image,
+            description: format!("{} ({}{size})", self.file, self.description),
+            noise_floor: None,
+        }))
+    }
+}
+
+/// Box-downsamples `image` to `width`×`height` when both divide it by the same whole factor.
+pub fn downsample_box(image: &LayerImage, width: u32, height: u32) -> Option<LayerImage> {
+    if width == 0
+        || height == 0
+        || !image.width.is_multiple_of(width)
+        || !image.height.is_multiple_of(height)
+    {
+        return None;
+    }
+    let k = image.width / width;
+    if image.height / height != k {
+        return None;
+    }
+    let mut out = LayerImage::new(width, height);
+    let inv = 1.0 / (k * k) as f64;
+    for y in 0..height {
+        for x in 0..width {
+            let mut s = glam::DVec3::ZERO;
+            for dy in 0..k {
+                for dx in 0..k {
+                    s += image.get(x * k + dx, y * k + dy).as_dvec3();
+                }
+            }
+            out.pixels[(y * width + x) as usize] = (s * inv).as_vec3();
+        }
+    }
+    Some(out)
+}
+
+/// Refuses a reference with NaN or infinite values (every error against it would be NaN).
+pub fn check_reference(image: &LayerImage, what: &str) -> Result<(), String> {
+    let bad = image.pixels.iter().filter(|c| !c.is_finite()).count();
+    if bad > 0 {
+        return Err(format!(
+            "{what}: {bad} pixels are NaN or infinite; a reference must be finite"
+        ));
+    }
+    Ok(())
+}
+
+/// The seed offset of a rendered reference, so that it never shares sample streams with a run
+/// of the same integrator (which would make their errors correlate and look too small).
+pub const REFERENCE_SEED_OFFSET: u64 = 0x9E37_79B9_7F4A_7C15;
+
+/// Renders a reference with `settings` for `seconds`, on a seed of its own.
+pub fn render_reference(
+    scene: Arc<Scene>,
+    settings: &RenderSettings,
+    seconds: f64,
+) -> Result<(Reference, Stats), String> {
+    if !(seconds > 0.0 && seconds.is_finite()) {
+        return Err(format!(
+            "--reference-time {seconds}: must be a positive number of seconds"
+        ));
+    }
+    let mut s = settings.clone();
+    s.seed = s.seed.wrapping_add(REFERENCE_SEED_OFFSET);
+    s.spp_limit = None;
+    s.time_limit = Some(seconds);
+    let (film, stats) = crate::session::render_blocking(scene, s)?;
+    let image = film.snapshot(0);
+    let var = film.variance_of_mean();
+    let n = (image.pixels.len() * 3).max(1) as f64;
+    let floor: f64 = image
+        .pixels
+        .iter()
+        .zip(&var.pixels)
+        .map(|(r, v)| {
+            (0..3)
+                .map(|c| v[c] as f64 / ((r[c] as f64).powi(2) + 0.01))
+                .sum::<f64>()
+        })
+        .sum::<f64>()
+        / n;
+    let params: Vec<String> = settings
+        .params
+        .iter()
+        .map(|(k, v)| format!("{k}={v}"))
+        .collect();
+    let params = if params.is_empty() {
+        String::new()
+    } else {
+        format!(" ({})", params.join(", "))
+    };
+    Ok((
+        Reference {
+            image,
+            description: format!(
+                "rendered here with {}{params} for {:.1} s ({} spp)",
+                settings.integrator, stats.elapsed, stats.spp
+            ),
+            noise_floor: (stats.spp >= 2 && floor.is_finite()).then_some(floor),
+        },
+        stats,
+    ))
+}
+
+/// Where the reference comes from.
+#[derive(Clone, Debug)]
+pub enum ReferenceChoice {
+    /// A linear image file of the render's size.
+    File(std::path::PathBuf),
+    /// Render one with this integrator (and parameters) for this many seconds.
+    Render {
+        integrator: String,
+        params: Vec<(String, String)>,
+        seconds: f64,
+    },
+    /// The shipped reference of a built-in scene when it applies (size divides 256×256 by a
+    /// whole factor, every run's max depth at least 64), else [`ReferenceChoice::Render`].
+    Auto {
+        integrator: String,
+        params: Vec<(String, String)>,
+        seconds: f64,
+    },
+}
+
+/// Gets the reference `choice` asks for, for runs with `runs` settings on `scene` (named
+/// `scene_name` on the command line). Returns it with notes on what was chosen and why.
+pub fn obtain_reference(
+    scene: &Arc<Scene>,
+    scene_name: &str,
+    choice: &ReferenceChoice,
+    runs: &[RenderSettings],
+    log: &mut dyn FnMut(&str),
+) -> Result<(Reference, Vec<String>), String> {
+    let Some(first) = runs.first() else {
+        return Err("no integrator to compare".into());
+    };
+    let (w, h) = (first.width, first.height);
+    let mut notes = Vec::new();
+    let (integrator, params, seconds) = match choice {
+        ReferenceChoice::File(path) => {
+            let image =
+                crate::image_io::read_image(path).map_err(|e| format!("--reference {e}"))?;
+            check_reference(&image, &path.display().to_string())?;
+            if (image.width, image.height) != (w, h) {
+                return Err(format!(
+                    "--reference {}: it is {}×{} but the render is {w}×{h}; give --width {} --height {}",
+                    path.display(),
+                    image.width,
+                    image.height,
+                    image.width,
+                    image.height
+                ));
+            }
+            let reference = Reference {
+                image,
+                description: format!("{} (given)", path.display()),
+                noise_floor: None,
+            };
+            return Ok((reference, notes));
+        }
+        ReferenceChoice::Auto {
+            integrator,
+            params,
+            seconds,
+        } => {
+            if let Some(b) = BuiltinReference::find(scene_name) {
+                let depths = runs
+                    .iter()
+                    .map(max_depth_of)
+                    .collect::<Result<Vec<_>, _>>()?;
+                let shallow = depths.iter().any(|&d| d < BUILTIN_REFERENCE_MIN_DEPTH);
+                match (shallow, b.at_size(w, h)?) {
+                    (false, Some(r)) => return Ok((r, notes)),
+                    (true, _) => notes.push(format!(
+                        "the shipped reference {} has unlimited depth, and a run has max depth below {}: \
+                         rendered a reference instead",
+                        b.file, BUILTIN_REFERENCE_MIN_DEPTH
+                    )),
+                    (false, None) => notes.push(format!(
+                        "the shipped reference {} is 256×256, which {w}×{h} does not divide by a whole factor: \
+                         rendered a reference instead",
+                        b.file
+                    )),
+                }
+            }
+            (integrator, params, *seconds)
+        }
+        ReferenceChoice::Render {
+            integrator,
+            params,
+            seconds,
+        } => (integrator, params, *seconds),
+    };
+    // The reference renders the deepest paths any run makes, so that it is the answer they
+    // all converge to (where their depths agree).
+    let depth = runs
+        .iter()
+        .map(max_depth_of)
+        .collect::<Result<Vec<_>, _>>()?;
+    let deepest = depth
+        .iter()
+        .copied()
+        .max()
+        .unwrap_or(BUILTIN_REFERENCE_MIN_DEPTH);
+    if depth.iter().any(|&d| d != deepest) {
+        notes.push(format!(
+            "the runs differ in max depth ({}): those below {deepest} converge to a darker image than the reference",
+            depth.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(", ")
+        ));
+    }
+    let mut s = first.clone();
+    s.integrator = integrator.clone();
+    s.params = params.clone();
+    let declared = integrators::find(integrator)?;
+    if (declared.params)().iter().any(|p| p.name == "max_depth")
+        && !params.iter().any(|(k, _)| k == "max_depth")
+    {
+        s = s.with_param("max_depth", &deepest.to_string());
+    }
+    integrators::create(&s.integrator, &s.params).map_err(|e| format!("reference: {e}"))?;
+    for n in &notes {
+        log(&format!("note: {n}"));
+    }
+    log(&format!(
+        "reference: rendering one with {integrator} for {seconds} s at {}×{} (seed offset from the runs') …",
+        s.width, s.height
+    ));
+    let (reference, _) = render_reference(scene.clone(), &s, seconds)?;
+    Ok((reference, notes))
+}
+
+/// What a converge run asks of each integrator.
+#[derive(Clone, Debug)]
+pub struct ConvergeOptions {
+    /// Render seconds per integrator.
+    pub time: f64,
+    pub checkpoints: usize,
+}
+
+/// One integrator's run: its curve, its final image and statistics.
+#[derive(Clone, Debug)]
+pub struct RunResult {
+    pub label: String,
+    pub settings: RenderSettings,
+    pub curve: Curve,
+    pub image: LayerImage,
+    pub stats: Stats,
+    /// Wall seconds from starting the session to its last checkpoint.
+    pub wall: f64,
+}
+
+/// Renders `settings` for `opts.time` render seconds, taking `opts.checkpoints` checkpoints
+/// evenly spaced in log time from the end of the first pass to the end, and calls `progress`
+/// after each. The last checkpoint's image is the final image.
+pub fn run_one(
+    scene: Arc<Scene>,
+    label: &str,
+    settings: &RenderSettings,
+    reference: &LayerImage,
+    opts: &ConvergeOptions,
+    progress: &mut dyn FnMut(&Checkpoint),
+) -> Result<RunResult, String> {
+    if !(opts.time > 0.0 && opts.time.is_finite()) {
+        return Err(format!(
+            "--time {}: must be a positive number of seconds",
+            opts.time
+        ));
+    }
+    if opts.checkpoints < 2 {
+        return Err(format!("{} checkpoints: need at least 2", opts.checkpoints));
+    }
+    if (settings.width, settings.height) != (reference.width, reference.height) {
+        return Err(format!(
+            "{label}: the render is {}×{} but the reference {}×{}",
+            settings.width, settings.height, reference.width, reference.height
+        ));
+    }
+    let mut s = settings.clone();
+    s.spp_limit = None;
+    s.time_limit = None;
+    let wall0 = Instant::now();
+    let mut session = RenderSession::new(scene, s)?;
+    let mut curve = Curve::new(label);
+    // The first checkpoint comes once every pixel has a sample: before that the image has
+    // black bands, and its error says nothing about the integrator.
+    let too_slow = |elapsed: f64| {
+        format!(
+            "{label}: one pass at {}×{} takes more than {elapsed:.3} s, too long for checkpoints \
+             within --time {}: give a longer time or a smaller image",
+            settings.width, settings.height, opts.time
+        )
+    };
+    let mut next_look = 0.5 * opts.time;
+    while session.stats().spp < 1 {
+        std::thread::sleep(Duration::from_micros(500));
+        if wall0.elapsed().as_secs_f64() > next_look {
+            next_look += 0.1 * opts.time;
+            // Wall time bounds render time from above: look at the real figure.
+            session.pause_and_wait();
+            let st = session.stats();
+            if st.spp < 1 && st.elapsed >= 0.5 * opts.time {
+                return Err(too_slow(st.elapsed));
+            }
+            session.resume();
+        }
+    }
+    session.pause_and_wait();
+    let (first, mut image) = curve.checkpoint_paused(&session, reference)?;
+    progress(&first);
+    if first.elapsed >= 0.5 * opts.time {
+        return Err(too_slow(first.elapsed));
+    }
+    let schedule = log_schedule(first.elapsed, opts.time, opts.checkpoints);
+    let mut last_elapsed = first.elapsed;
+    let mut last_samples = first.samples;
+    let mut i = 1;
+    while i < schedule.len() {
+        let due = schedule[i];
+        let starts = session.pass_starts();
+        session.resume();
+        // Start the clock once the session renders again (a busy machine may take a while to
+        // wake its thread): from then on wall time bounds render time from above, so this
+        // never oversleeps a checkpoint.
+        while session.pass_starts() == starts && !session.is_finished() {
+            std::thread::sleep(Duration::from_micros(50));
+        }
+        let resumed = Instant::now();
+        loop {
+            let estimate = last_elapsed + resumed.elapsed().as_secs_f64();
+            if estimate >= due {
+                break;
+            }
+            std::thread::sleep(Duration::from_secs_f64((due - estimate).min(0.02)));
+        }
+        session.pause_and_wait();
+        let stats = session.stats();
+        if stats.samples == last_samples {
+            continue; // nothing rendered since the last checkpoint: not a new point, go on
+        }
+        let (c, img) = curve.checkpoint_paused(&session, reference)?;
+        progress(&c);
+        last_elapsed = c.elapsed;
+        last_samples = c.samples;
+        i += 1;
+        if i == schedule.len() {
+            image = img;
+        }
+    }
+    let wall = wall0.elapsed().as_secs_f64();
+    let stats = session.stats();
+    session.stop();
+    Ok(RunResult {
+        label: label.to_string(),
+        settings: settings.clone(),
+        curve,
+        image,
+        stats,
+        wall,
+    })
+}
+
+/// Notes for the runs whose final error is within 3× of the reference's own noise: below
+/// that, the curve flattens because of the reference, not the integrator.
+pub fn floor_notes(runs: &[RunResult], floor: Option<f64>) -> Vec<String> {
+    let Some(f) = floor.filter(|f| *f > 0.0) else {
+        return Vec::new();
+    };
+    runs.iter()
+        .filter_map(|r| r.curve.last().map(|c| (r, c.rel_mse)))
+        .filter(|(_, e)| *e < 3.0 * f)
+        .map(|(r, e)| {
+            format!(
+                "{}'s final relMSE {e:.2e} is within 3× of the reference's own noise ({f:.2e}): its late \
+                 checkpoints measure the reference as much as the run (give a longer --reference-time)",
+                r.label
+            )
+        })
+        .collect()
+}
+
+/// One run's line of the summary.
+#[derive(Clone, Debug)]
+pub struct SummaryRow {
+    pub label: String,
+    pub spp: u64,
+    pub samples: u64,
+    pub elapsed: f64,
+    pub rmse: f64,
+    pub rel_mse: f64,
+    pub mape: f64,
+    pub dropped: u64,
+    pub fit: Option<Fit>,
+    /// The fit against samples (see [`Curve::fit_samples`]).
+    pub fit_samples: Option<Fit>,
+    pub time_to_target: Option<TimeToTarget>,
+    /// Time to the target over the fastest run's time to it (1 for the fastest).
+    pub ratio: Option<f64>,
+    pub checkpoints: usize,
+    pub overhead: f64,
+}
+
+/// Every run against the common target: the largest final relMSE among the runs, the one
+/// error every run reached within the time.
+#[derive(Clone, Debug)]
+pub struct Summary {
+    pub target_rel_mse: Option<f64>,
+    pub rows: Vec<SummaryRow>,
+}
+
+impl Summary {
+    pub fn from_curves<'a>(curves: impl IntoIterator<Item = &'a Curve>) -> Summary {
+        let curves: Vec<&Curve> = curves.into_iter().collect();
+        let target = curves
+            .iter()
+            .filter_map(|c| c.points().last().map(|p| p.1))
+            .fold(None, |m: Option<f64>, e| Some(m.map_or(e, |m| m.max(e))));
+        let times: Vec<Option<TimeToTarget>> = curves
+            .iter()
+            .map(|c| target.and_then(|t| c.time_to(t)))
+            .collect();
+        let best = times
+            .iter()
+            .flatten()
+            .map(|t| t.seconds)
+            .filter(|s| *s > 0.0)
+            .fold(None, |m: Option<f64>, s| Some(m.map_or(s, |m| m.min(s))));
+        let rows = curves
+            .iter()
+            .zip(&times)
+            .map(|(c, t)| {
+                let last = c.last().copied().unwrap_or_default();
+                SummaryRow {
+                    label: c.label.clone(),
+                    spp: last.spp,
+                    samples: last.samples,
+                    elapsed: last.elapsed,
+                    rmse: last.rmse,
+                    rel_mse: last.rel_mse,
+                    mape: last.mape,
+                    dropped: last.dropped,
+                    fit: c.fit(),
+                    fit_samples: c.fit_samples(),
+                    time_to_target: *t,
+                    ratio: match (t, best) {
+                        (Some(t), Some(b)) => Some(t.seconds / b).filter(|r| r.is_finite()),
+                        _ => None,
+                    },
+                    checkpoints: c.checkpoints.len(),
+                    overhead: c.overhead(),
+                }
+            })
+            .collect();
+        Summary {
+            target_rel_mse: target,
+            rows,
+        }
+    }
+
+    /// The row that reaches the target first.
+    pub fn fastest(&self) -> Option<&SummaryRow> {
+        self.rows
+            .iter()
+            .filter(|r| r.ratio.is_some())
+            .min_by(|a, b| {
+                a.ratio
+                    .partial_cmp(&b.ratio)
+                    .unwrap_or(std::cmp::Ordering::Equal)
+            })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn curve(points: &[(f64, f64)]) -> Curve {
+        let mut c = Curve::new("t");
+        for (i, &(t, e)) in points.iter().enumerate() {
+            c.push(Checkpoint {
+                elapsed: t,
+                spp: i as u64 + 1,
+                rel_mse: e,
+                ..Default::default()
+            });
+        }
+        c
+    }
+
+    #[test]
+    fn fit_recovers_a_power_law() {
+        let pts: Vec<(f64, f64)> = (1..30)
+            .map(|i| (i as f64 * 0.1, 0.5 * (i as f64 * 0.1).powf(-1.0)))
+            .collect();
+        let f = fit_log_log(pts.iter().copied()).unwrap();
+        assert!((f.slope + 1.0).abs() < 1e-9, "{f:?}");
+        assert!((f.at(1.0) - 0.5).abs() < 1e-9);
+        assert!((f.r2 - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn fit_refuses_what_it_cannot_fit() {
+        assert_eq!(fit_log_log([]), None);
+        assert_eq!(fit_log_log([(1.0, 1.0)]), None);
+        assert_eq!(fit_log_log([(1.0, 1.0), (1.0, 2.0)]), None, "one time only");
+        // Zero, negative, NaN and infinite values are left out, never turned into NaN.
+        let f = fit_log_log([
+            (1.0, 1.0),
+            (2.0, 0.5),
+            (3.0, 0.0),
+            (f64::NAN, 1.0),
+            (4.0, f64::INFINITY),
+            (0.0, 1.0),
+        ])
+        .unwrap();
+        assert_eq!(f.points, 2);
+        assert!((f.slope + 1.0).abs() < 1e-12);
+        // A flat curve: slope 0 and r² 1, not 0/0.
+        let f = fit_log_log([(1.0, 0.3), (2.0, 0.3)]).unwrap();
+        assert_eq!((f.slope, f.r2), (0.0, 1.0));
+    }
+
+    #[test]
+    fn schedule_is_log_spaced_and_ends_on_time() {
+        let s = log_schedule(0.01, 10.0, 24);
+        assert_eq!(s.len(), 24);
+        assert_eq!((s[0], s[23]), (0.01, 10.0));
+        let r = s[1] / s[0];
+        for w in s.windows(2) {
+            assert!((w[1] / w[0] - r).abs() < 1e-9);
+        }
+        assert_eq!(log_schedule(2.0, 1.0, 5), vec![2.0]);
+        assert!((next_due(1.0, 10) - 10f64.powf(0.1)).abs() < 1e-12);
+        assert!((next_due(0.0, 0) - 1e-2).abs() < 1e-12);
+        assert!(next_due(f64::NAN, 5).is_finite());
+        assert!(log_schedule(0.0, 1.0, 5).is_empty());
+        assert!(log_schedule(1.0, f64::NAN, 5).is_empty());
+    }
+
+    #[test]
+    fn time_to_target_interpolates_the_last_crossing() {
+        // 1/t, with a bump above the target at t = 4 that the crossing must come after.
+        let c = curve(&[(1.0, 1.0), (2.0, 0.5), (4.0, 0.6), (8.0, 0.125)]);
+        let t = c.time_to(0.25).unwrap();
+        assert!(!t.extrapolated);
+        // Between (4, 0.6) and (8, 0.125) in log-log.
+        let f = (0.6f64.ln() - 0.25f64.ln()) / (0.6f64.ln() - 0.125f64.ln());
+        assert!((t.seconds - (4f64.ln() + f * 2f64.ln()).exp()).abs() < 1e-9);
+        // Exactly the final value: reached at the end.
+        assert!((c.time_to(0.125).unwrap().seconds - 8.0).abs() < 1e-9);
+        assert_eq!(c.time_to(0.1), None, "never reached");
+        assert_eq!(c.time_to(f64::NAN), None);
+        assert_eq!(c.time_to(0.0), None);
+        // Below from the start: extrapolated back along the fit, at most the first time.
+        let c = curve(&[(1.0, 0.1), (2.0, 0.05), (4.0, 0.025)]);
+        let t = c.time_to(0.2).unwrap();
+        assert!(t.extrapolated && (t.seconds - 0.5).abs() < 1e-9, "{t:?}");
+        assert_eq!(Curve::new("empty").time_to(1.0), None);
+    }
+
+    #[test]
+    fn summary_uses_the_worst_final_error_as_common_target() {
+        let fast = curve(&[(1.0, 1.0), (2.0, 0.5), (4.0, 0.25)]);
+        let mut slow = curve(&[(1.0, 4.0), (2.0, 2.0), (4.0, 1.0)]);
+        slow.label = "slow".into();
+        let s = Summary::from_curves([&fast, &slow]);
+        assert_eq!(s.target_rel_mse, Some(1.0));
+        assert!((s.rows[0].time_to_target.unwrap().seconds - 1.0).abs() < 1e-9);
+        assert!((s.rows[1].ratio.unwrap() - 4.0).abs() < 1e-9);
+        assert_eq!(s.fastest().unwrap().label, "t");
+        // No usable checkpoint anywhere: no target, no NaN.
+        let s = Summary::from_curves([&Curve::new("a")]);
+        assert_eq!(s.target_rel_mse, None);
+        assert!(s.rows[0].fit.is_none() && s.rows[0].ratio.is_none());
+    }
+
+    #[test]
+    fn a_restarted_curve_starts_over() {
+        let mut c = curve(&[(1.0, 1.0), (2.0, 0.5)]);
+        c.push(Checkpoint {
+            elapsed: 0.5,
+            spp: 1,
+            rel_mse: 3.0,
+            ..Default::default()
+        });
+        assert_eq!(c.checkpoints.len(), 1);
+    }
+
+    #[test]
+    fn integrator_lists_parse_and_check() {
+        let l = parse_integrator_list("naive, nee,mis:heuristic=fixed:0.5:max_depth=3").unwrap();
+        assert_eq!(l.len(), 3);
+        assert_eq!(l[1].name, "nee");
+        assert_eq!(l[2].label, "mis:heuristic=fixed:0.5:max_depth=3");
+        assert_eq!(
+            l[2].params,
+            vec![
+                ("heuristic".into(), "fixed:0.5".into()),
+                ("max_depth".into(), "3".into())
+            ]
+        );
+        for bad in [
+            "",
+            "naive,,nee",
+            "bogus",
+            "mis:heuristic",
+            "mis:radius=1",
+            "naive,naive",
+            "mis:heuristic=fancy",
+        ] {
+            assert!(parse_integrator_list(bad).is_err(), "{bad}");
+        }
+        let e = parse_integrator_list("bogus").unwrap_err();
+        assert!(e.contains("naive"), "names the valid integrators: {e}");
+    }
+
+    #[test]
+    fn shared_params_go_where_declared() {
+        let l = parse_integrator_list("naive,mis:heuristic=power").unwrap();
+        let base = RenderSettings::new("mis", 8, 8);
+        let shared = vec![
+            ("heuristic".to_string(), "balance".to_string()),
+            ("max_depth".to_string(), "5".to_string()),
+        ];
+        let a = settings_for(&l[0], &base, &shared).unwrap();
+        assert_eq!(a.params, vec![("max_depth".to_string(), "5".to_string())]);
+        let b = settings_for(&l[1], &base, &shared).unwrap();
+        assert!(
+            b.params
+                .contains(&("heuristic".to_string(), "power".to_string())),
+            "own value wins"
+        );
+        assert_eq!(max_depth_of(&b).unwrap(), 5);
+        assert!(check_shared_params(&l, &shared).is_ok());
+        assert!(
+            check_shared_params(&l[..1], &shared).is_err(),
+            "naive has no heuristic"
+        );
+    }
+
+    #[test]
+    fn box_downsampling_averages_whole_blocks() {
+        let mut img = LayerImage::new(4, 2);
+        for (i, p) in img.pixels.iter_mut().enumerate() {
+            *p = crate::Color::splat(i as f32);
+        }
+        let d = downsample_box(&img, 2, 1).unwrap();
+        assert_eq!(
+            d.pixels,
+            vec![crate::Color::splat(2.5), crate::Color::splat(4.5)]
+        );
+        assert!(downsample_box(&img, 3, 1).is_none());
+        assert!(downsample_box(&img, 2, 2).is_none(), "aspect must be kept");
+        assert!(downsample_box(&img, 0, 0).is_none());
+        assert_eq!(downsample_box(&img, 4, 2).unwrap(), img);
+    }
+
+    #[test]
+    fn shipped_references_decode() {
+        for r in BUILTIN_REFERENCES {
+            let img = r.image().unwrap();
+            assert_eq!((img.width, img.height), (256, 256));
+            check_reference(&img, r.file).unwrap();
+            assert!(r.at_size(64, 64).unwrap().is_some());
+            assert!(r.at_size(100, 100).unwrap().is_none());
+        }
+        let mut bad = LayerImage::new(2, 2);
+        bad.pixels[1].x = f32::NAN;
+        assert!(check_reference(&bad, "x").is_err());
+    }
+}

@@ -1,0 +1,630 @@
+//! `docs/tradeoffs.md`: every registered integrator on every built-in scene, for the same
+//! render time, against the scene's reference, with the plot, the equal-time strip, the table
+//! and a paragraph on which integrator wins there and why.
+//!
+//! The paragraphs are written from the measured figures and from what the scene contains
+//! (how small its lights are, how much of it is specular or glossy), in the terms of the
+//! lecture: light hard to reach, camera hard to reach, caustics, glossy surfaces, small
+//! lights. Regenerating the report is how a person checks its claims; an integrator added to
+//! the registry joins it without a change here (a line in [`expectation`] and [`strategy`]
+//! makes its paragraph more specific).
+
+use super::output::{summary_table, write_outputs, OutputOptions, RunInfo};
+use super::{
+    obtain_reference, run_one, settings_for, ConvergeOptions, IntegratorSpec, ReferenceChoice,
+    RunResult, Summary, SummaryRow,
+};
+use crate::integrators;
+use crate::scene::{builtin, MaterialModel, Scene};
+use crate::session::RenderSettings;
+use std::fmt::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// How an integrator's error is expected to fall with time.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Expectation {
+    /// Unbiased: relMSE ∝ 1/t, slope −1.
+    Unbiased,
+    /// Consistent but biased at any finite time (a shrinking radius): flatter than −1.
+    Consistent(&'static str),
+    /// Biased for good: the curve levels off at its bias.
+    Biased(&'static str),
+}
+
+/// What theory says of the named integrator's slope. Every integrator not listed is unbiased.
+pub fn expectation(name: &str) -> Expectation {
+    match name {
+        "photon" | "photon_mapping" | "ppm" | "sppm" | "pm" => Expectation::Consistent(
+            "progressive photon mapping shrinks its radius as it goes, trading bias against variance, so its error \
+             falls like t^(−2/3) at best (Knaus and Zwicker 2011) rather than 1/t",
+        ),
+        "vcm" | "upbp" => Expectation::Consistent(
+            "vertex merging is photon mapping inside BDPT: its shrinking radius leaves a bias that fades slower \
+             than the variance, so the slope lies between −2/3 and −1",
+        ),
+        "vpl" | "instant_radiosity" | "ir" => Expectation::Biased(
+            "virtual point lights clamp their contributions to hide the singularity near each light, a bias \
+             that more samples do not remove, so the curve levels off",
+        ),
+        _ => Expectation::Unbiased,
+    }
+}
+
+/// The one-line account, in the lecture's terms, of how the named integrator finds light.
+/// Unlisted integrators are described by their registry summary.
+pub fn strategy(name: &str) -> String {
+    let s = match name {
+        "naive" => "finds light only when a BSDF-sampled ray happens to hit an emitter",
+        "nee" => "connects every non-specular vertex to a point sampled on a light (next event estimation)",
+        "mis" => "does both at every vertex and weights them by multiple importance sampling",
+        "light" | "lt" | "light_tracing" | "ptracer" => {
+            "starts paths at the lights and connects them to the camera: good where the camera is easy to \
+             reach and the light is not (caustics seen on diffuse surfaces), useless for what the camera sees \
+             through a mirror"
+        }
+        "bdpt" => "joins camera and light subpaths at every pair of vertices, weighted by MIS",
+        "vcm" => "adds vertex merging (photon mapping) to BDPT's connections, for paths no connection can make",
+        "vpl" | "instant_radiosity" | "ir" => "deposits virtual point lights along light paths and gathers them",
+        "photon" | "photon_mapping" | "ppm" | "sppm" | "pm" => "density-estimates light paths' hits around each camera vertex",
+        _ => return integrators::find(name).map(|i| i.summary.to_string()).unwrap_or_default(),
+    };
+    s.to_string()
+}
+
+/// What a scene contains that decides which strategy wins.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SceneFeatures {
+    /// Emitting area over all surface area.
+    pub light_area_fraction: f64,
+    pub area_lights: usize,
+    pub delta_lights: usize,
+    /// Surface area that is a mirror or glass (paths through it are specular).
+    pub specular_area_fraction: f64,
+    pub has_glass: bool,
+    pub has_mirror: bool,
+    /// Surface area of rough conductors (glossy, GGX).
+    pub glossy_area_fraction: f64,
+}
+
+impl SceneFeatures {
+    pub fn of(scene: &Scene) -> Self {
+        let mut f = SceneFeatures::default();
+        let (mut total, mut light, mut specular, mut glossy) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        for t in &scene.triangles {
+            let a = t.area() as f64;
+            let m = &scene.materials[t.material as usize];
+            total += a;
+            if m.is_emissive() {
+                light += a;
+            }
+            match m.model() {
+                MaterialModel::Mirror => {
+                    specular += a;
+                    f.has_mirror = true;
+                }
+                MaterialModel::Dielectric => {
+                    specular += a;
+                    f.has_glass = true;
+                }
+                MaterialModel::RoughConductor => glossy += a,
+                _ => {}
+            }
+        }
+        let total = total.max(1e-30);
+        f.light_area_fraction = light / total;
+        f.specular_area_fraction = specular / total;
+        f.glossy_area_fraction = glossy / total;
+        f.area_lights = scene.lights.iter().filter(|l| !l.is_delta()).count();
+        f.delta_lights = scene.lights.len() - f.area_lights;
+        f
+    }
+
+    pub fn describe(&self) -> String {
+        let mut parts = vec![format!(
+            "light: {:.2}% of the surface area ({} emitting triangles{})",
+            100.0 * self.light_area_fraction,
+            self.area_lights,
+            if self.delta_lights > 0 {
+                format!(", {} point-like lights", self.delta_lights)
+            } else {
+                String::new()
+            }
+        )];
+        let mut spec = Vec::new();
+        if self.has_glass {
+            spec.push("glass");
+        }
+        if self.has_mirror {
+            spec.push("mirror");
+        }
+        if spec.is_empty() {
+            parts.push("no specular surface".into());
+        } else {
+            parts.push(format!(
+                "specular ({}): {:.1}% of the area",
+                spec.join(" and "),
+                100.0 * self.specular_area_fraction
+            ));
+        }
+        if self.glossy_area_fraction > 0.0 {
+            parts.push(format!(
+                "glossy: {:.1}% of the area",
+                100.0 * self.glossy_area_fraction
+            ));
+        } else {
+            parts.push("nothing glossy".into());
+        }
+        parts.join("; ")
+    }
+}
+
+/// One scene's measured runs, as the report reads them.
+pub struct SceneResult {
+    pub scene: String,
+    pub description: String,
+    pub features: SceneFeatures,
+    pub info: RunInfo,
+    pub runs: Vec<RunResult>,
+    pub summary: Summary,
+}
+
+fn row<'a>(summary: &'a Summary, label: &str) -> Option<&'a SummaryRow> {
+    summary.rows.iter().find(|r| r.label == label)
+}
+
+fn samples_per_second(r: &SummaryRow) -> f64 {
+    if r.elapsed > 0.0 {
+        r.samples as f64 / r.elapsed
+    } else {
+        0.0
+    }
+}
+
+/// relMSE × samples: the error one sample carries (lower is a better estimator per sample).
+fn error_per_sample(r: &SummaryRow) -> f64 {
+    r.rel_mse * r.samples as f64
+}
+
+fn times(x: f64) -> String {
+    if x >= 10.0 {
+        format!("{x:.0}×")
+    } else {
+        format!("{x:.1}×")
+    }
+}
+
+/// The paragraph on which integrator wins on this scene and why.
+pub fn paragraph(res: &SceneResult) -> String {
+    let s = &res.summary;
+    let f = &res.features;
+    let mut p = String::new();
+    let Some(best) = s.fastest() else {
+        return "No integrator reached a usable error here; see the table.".into();
+    };
+    let target = s.target_rel_mse.unwrap_or(f64::NAN);
+    let others: Vec<String> = s
+        .rows
+        .iter()
+        .filter(|r| r.label != best.label)
+        .filter_map(|r| r.ratio.map(|x| format!("{} {}", r.label, times(x))))
+        .collect();
+    let _ = write!(
+        p,
+        "**{}** wins here: it reaches the common relMSE {target:.2e} after {:.2} s",
+        best.label,
+        best.time_to_target.map_or(f64::NAN, |t| t.seconds)
+    );
+    if others.is_empty() {
+        p.push_str(". ");
+    } else {
+        let _ = write!(p, ", where the others need {} as long. ", others.join(", "));
+    }
+
+    let naive = row(s, "naive");
+    let light_sampler = row(s, "nee").or_else(|| row(s, "mis"));
+    if let (Some(n), Some(l)) = (naive, light_sampler) {
+        if let (Some(rn), Some(rl)) = (n.ratio, l.ratio) {
+            let small = f.light_area_fraction < 0.02;
+            let _ = write!(
+                p,
+                "The light is {} ({:.2}% of the surface area), so a BSDF-sampled direction {} finds it: for naive \
+                 the light is hard to reach, and it needs {} the time of {} to the same error. {} a point on the \
+                 light from every diffuse vertex, so each vertex gets direct light by a shadow ray. ",
+                if small { "small" } else { "large" },
+                100.0 * f.light_area_fraction,
+                if small { "rarely" } else { "often" },
+                times(rn / rl),
+                l.label,
+                if l.label == "nee" { "Next event estimation samples" } else { "Light sampling (in mis) picks" }
+            );
+        }
+    }
+    if let (Some(n), Some(m)) = (row(s, "nee"), row(s, "mis")) {
+        let per_sample = error_per_sample(m) / error_per_sample(n);
+        let speed = samples_per_second(n) / samples_per_second(m).max(1e-30);
+        let glossy = f.glossy_area_fraction > 0.0;
+        let _ = write!(
+            p,
+            "mis against nee: per sample, mis's error is {:.2} of nee's, and it takes {:.2}× as long per sample \
+             (it traces the BSDF ray's light hit and evaluates both densities). {} ",
+            per_sample,
+            speed,
+            if glossy {
+                "The glossy surfaces are where BSDF sampling beats light sampling, which MIS can use."
+            } else if per_sample > 0.85 {
+                "Every surface here is diffuse and the light is small, so light sampling has the lower variance \
+                 almost everywhere and MIS can only give it back most of the weight: the extra strategy costs \
+                 more than it saves."
+            } else {
+                "MIS gains where BSDF sampling is the better strategy: near the light and on the lit ceiling, \
+                 where a light sample's geometry term is large."
+            }
+        );
+    }
+    if f.specular_area_fraction > 0.0 {
+        let through = if f.has_glass && f.has_mirror {
+            "the glass and the mirror"
+        } else if f.has_glass {
+            "the glass"
+        } else {
+            "the mirror"
+        };
+        let _ = write!(
+            p,
+            "The caustics under {through} (light → specular → diffuse → camera) are the hard part: a shadow ray \
+             cannot pass through {through}, so no path tracer here can connect to the light along them; they \
+             are found only when a BSDF-sampled ray from a diffuse surface goes through {through} and happens \
+             to hit the small light. Those rare, bright samples (fireflies) dominate the error of every \
+             integrator on this scene; methods that start paths at the light (light tracing, BDPT, VCM, photon \
+             mapping) are the cure, because for them the camera is easy to reach. "
+        );
+    }
+    p.push_str(&slope_sentences(res));
+    p.trim_end().to_string()
+}
+
+/// What the fitted slopes say against what theory predicts, and why where they differ.
+fn slope_sentences(res: &SceneResult) -> String {
+    let mut out = String::new();
+    let mut near = Vec::new();
+    for r in &res.summary.rows {
+        let name = res
+            .runs
+            .iter()
+            .find(|x| x.label == r.label)
+            .map_or(r.label.as_str(), |x| x.settings.integrator.as_str());
+        let Some(fit) = r.fit else { continue };
+        let floor_limited = res
+            .info
+            .reference_floor
+            .is_some_and(|fl| r.rel_mse < 3.0 * fl);
+        match expectation(name) {
+            Expectation::Unbiased => {
+                if (fit.slope + 1.0).abs() <= 0.15 {
+                    near.push(format!("{} {:.2}", r.label, fit.slope));
+                } else {
+                    let why = if floor_limited {
+                        "its error has come down to the reference's own noise, which no render time removes"
+                            .to_string()
+                    } else if fit.r2 < 0.9 {
+                        format!(
+                            "its curve is jagged (r² {:.2}): rare, very bright samples land now and then and \
+                             jolt the error up, so a fit over a few seconds says little; the long-run slope of an \
+                             unbiased method is still −1",
+                            fit.r2
+                        )
+                    } else if fit.slope < -1.0 {
+                        "the first checkpoints, at one or two samples per pixel, carry more than the asymptotic \
+                         variance (and the Sobol sampler stratifies the first dimensions), so the early error \
+                         falls faster than 1/t"
+                            .to_string()
+                    } else {
+                        "its error is dominated by rare paths that few samples have found yet: until they are \
+                         sampled often enough the error falls slower than 1/t (pre-asymptotic behaviour of a \
+                         heavy-tailed estimator)"
+                            .to_string()
+                    };
+                    let _ = write!(
+                        out,
+                        "{} is unbiased, yet its slope is {:.2}, not −1: {why}. ",
+                        r.label, fit.slope
+                    );
+                }
+            }
+            Expectation::Consistent(why) => {
+                let _ = write!(out, "{}'s slope is {:.2}: {why}. ", r.label, fit.slope);
+            }
+            Expectation::Biased(why) => {
+                let _ = write!(out, "{}'s slope is {:.2}: {why}. ", r.label, fit.slope);
+            }
+        }
+    }
+    if !near.is_empty() {
+        let _ = write!(
+            out,
+            "The slope{} of {} {} within 0.15 of −1, as theory predicts for unbiased estimators whose error is \
+             variance. ",
+            if near.len() > 1 { "s" } else { "" },
+            near.join(", "),
+            if near.len() > 1 { "are" } else { "is" }
+        );
+    }
+    out
+}
+
+/// What the report runs.
+#[derive(Clone, Debug)]
+pub struct ReportOptions {
+    pub time: f64,
+    pub width: u32,
+    pub height: u32,
+    pub checkpoints: usize,
+    pub threads: usize,
+    pub seed: u64,
+    /// Integrators to run; None: every registered one with its defaults.
+    pub integrators: Option<Vec<IntegratorSpec>>,
+    /// Scenes; None: every built-in.
+    pub scenes: Option<Vec<String>>,
+}
+
+impl Default for ReportOptions {
+    fn default() -> Self {
+        ReportOptions {
+            time: 10.0,
+            width: 128,
+            height: 128,
+            checkpoints: super::DEFAULT_CHECKPOINTS,
+            threads: 0,
+            seed: 0,
+            integrators: None,
+            scenes: None,
+        }
+    }
+}
+
+/// Runs every scene and integrator, writes `out/tradeoffs/<scene>/…` and `out/tradeoffs.md`,
+/// and returns the report's path. `log` hears what is going on.
+pub fn generate(
+    out: &Path,
+    opts: &ReportOptions,
+    log: &mut dyn FnMut(&str),
+) -> Result<PathBuf, String> {
+    let specs = match &opts.integrators {
+        Some(s) => s.clone(),
+        None => integrators::registry()
+            .iter()
+            .map(|i| IntegratorSpec {
+                label: i.name.to_string(),
+                name: i.name.to_string(),
+                params: Vec::new(),
+            })
+            .collect(),
+    };
+    let scenes: Vec<String> = match &opts.scenes {
+        Some(s) => s.clone(),
+        None => builtin::names().iter().map(|s| s.to_string()).collect(),
+    };
+    std::fs::create_dir_all(out.join("tradeoffs"))
+        .map_err(|e| format!("{}: {e}", out.display()))?;
+    let mut results = Vec::new();
+    for name in &scenes {
+        let scene = Arc::new(builtin::open(name).map_err(|e| e.to_string())?);
+        let mut base = RenderSettings::new("mis", opts.width, opts.height);
+        base.threads = opts.threads;
+        base.seed = opts.seed;
+        let settings = specs
+            .iter()
+            .map(|s| settings_for(s, &base, &[]))
+            .collect::<Result<Vec<_>, _>>()?;
+        let choice = ReferenceChoice::Auto {
+            integrator: "mis".into(),
+            params: Vec::new(),
+            seconds: 10.0 * opts.time,
+        };
+        let (reference, notes) = obtain_reference(&scene, name, &choice, &settings, log)?;
+        log(&format!("{name}: reference {}", reference.description));
+        let copts = ConvergeOptions {
+            time: opts.time,
+            checkpoints: opts.checkpoints,
+        };
+        let mut runs = Vec::new();
+        for (spec, s) in specs.iter().zip(&settings) {
+            let r = run_one(
+                scene.clone(),
+                &spec.label,
+                s,
+                &reference.image,
+                &copts,
+                &mut |_| {},
+            )?;
+            log(&format!(
+                "{name}: {} {} spp, relMSE {:.3e}",
+                spec.label,
+                r.stats.spp,
+                r.curve.last().map_or(f64::NAN, |c| c.rel_mse)
+            ));
+            runs.push(r);
+        }
+        let mut notes = notes;
+        notes.extend(super::floor_notes(&runs, reference.noise_floor));
+        let info = RunInfo {
+            scene: name.clone(),
+            width: opts.width,
+            height: opts.height,
+            time: opts.time,
+            checkpoints: opts.checkpoints,
+            threads: opts.threads,
+            reference: reference.description.clone(),
+            reference_floor: reference.noise_floor,
+            notes,
+        };
+        let dir = out.join("tradeoffs").join(name);
+        std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        let oopts = OutputOptions {
+            exr: false,
+            plot_size: (820, 500),
+            ..Default::default()
+        };
+        let (summary, _) = write_outputs(&dir, &info, &runs, &reference, &oopts)?;
+        let description = builtin::BUILTIN_SCENES
+            .iter()
+            .find(|b| b.name == name)
+            .map_or(String::new(), |b| b.description.to_string());
+        results.push(SceneResult {
+            scene: name.clone(),
+            description,
+            features: SceneFeatures::of(&scene),
+            info,
+            runs,
+            summary,
+        });
+    }
+    let md = report_markdown(opts, &specs, &results);
+    let path = out.join("tradeoffs.md");
+    crate::image_io::write_atomically(&path, md.as_bytes()).map_err(|e| e.to_string())?;
+    Ok(path)
+}
+
+/// The text of `tradeoffs.md`.
+pub fn report_markdown(
+    opts: &ReportOptions,
+    specs: &[IntegratorSpec],
+    results: &[SceneResult],
+) -> String {
+    let mut s = String::new();
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let _ = writeln!(s, "# Speed against accuracy: which integrator, where\n");
+    let _ = writeln!(
+        s,
+        "Generated by `bidirlab report --output docs --time {} --width {} --height {}` (do not edit by hand: \
+         regenerate it, which is how the claims below are checked). Each integrator renders each built-in scene \
+         for the same {} s of render time on {} render thread{} at {}×{}, with {} checkpoints evenly spaced in log \
+         time; every checkpoint scores the image against the scene's reference while the render is paused, so \
+         scoring costs no render time. Figures come from one run on a shared machine: expect a few percent of \
+         timing noise, and more in the ratios of the jagged curves.\n",
+        opts.time,
+        opts.width,
+        opts.height,
+        opts.time,
+        if opts.threads == 0 { cores } else { opts.threads },
+        if opts.threads == 1 || (opts.threads == 0 && cores == 1) { "" } else { "s" },
+        opts.width,
+        opts.height,
+        opts.checkpoints
+    );
+    let _ = writeln!(
+        s,
+        "How to read it: relMSE = mean((x − ref)² / (ref² + 0.01)) over pixels and channels. An unbiased \
+         integrator's relMSE is its variance, which falls as 1/samples, so as 1/time: a line of slope −1 on the \
+         log-log plot, and one integrator beats another by a constant factor in time. That factor is the \
+         \"× fastest\" column: the time each needs to reach the common relMSE (the largest final relMSE of the \
+         runs) over the fastest one's. It folds together the error per sample and the cost per sample (a sample \
+         of nee costs more than one of naive, and is worth far more).\n"
+    );
+    let _ = writeln!(
+        s,
+        "Integrators (all from the registry, with their default parameters):\n"
+    );
+    for spec in specs {
+        let _ = writeln!(s, "- **{}**: {}", spec.label, strategy(&spec.name));
+    }
+    let _ = writeln!(s);
+    for r in results {
+        let _ = writeln!(s, "## {}\n", r.scene);
+        if !r.description.is_empty() {
+            let _ = writeln!(
+                s,
+                "{}. {}.\n",
+                capitalise(&r.description),
+                r.features.describe()
+            );
+        }
+        let _ = writeln!(s, "Reference: {}.", r.info.reference);
+        for n in &r.info.notes {
+            let _ = writeln!(s, "Note: {n}.");
+        }
+        let _ = writeln!(s);
+        let _ = writeln!(s, "{}\n", paragraph(r));
+        let dir = format!("tradeoffs/{}", r.scene);
+        let _ = writeln!(
+            s,
+            "![relMSE against render time on {}]({dir}/convergence.png)\n",
+            r.scene
+        );
+        let _ = writeln!(
+            s,
+            "![each integrator's image after {} s on {}]({dir}/equal-time.png)\n",
+            opts.time, r.scene
+        );
+        s.push_str(&summary_table(&r.summary));
+        let _ = writeln!(
+            s,
+            "\nEvery checkpoint: [`{dir}/convergence.csv`]({dir}/convergence.csv); the run's own summary: \
+             [`{dir}/summary.md`]({dir}/summary.md).\n"
+        );
+    }
+    let _ = writeln!(s, "## Across the scenes\n");
+    let _ = writeln!(s, "{}", conclusion(results));
+    s
+}
+
+fn capitalise(s: &str) -> String {
+    let mut c = s.chars();
+    match c.next() {
+        Some(f) => f.to_uppercase().collect::<String>() + c.as_str(),
+        None => String::new(),
+    }
+}
+
+/// The closing paragraph: how the winners and the errors moved from scene to scene.
+fn conclusion(results: &[SceneResult]) -> String {
+    let mut s = String::new();
+    let winners: Vec<String> = results
+        .iter()
+        .filter_map(|r| {
+            r.summary
+                .fastest()
+                .map(|b| format!("{} on {}", b.label, r.scene))
+        })
+        .collect();
+    let _ = write!(s, "Fastest to the common error: {}. ", winners.join(", "));
+    if results.len() >= 2 {
+        // The same integrator's final error on the scene with and without specular surfaces.
+        let plain = results
+            .iter()
+            .find(|r| r.features.specular_area_fraction == 0.0);
+        let caustic = results
+            .iter()
+            .find(|r| r.features.specular_area_fraction > 0.0);
+        if let (Some(a), Some(b)) = (plain, caustic) {
+            let mut cmp = Vec::new();
+            for ra in &a.summary.rows {
+                if let Some(rb) = row(&b.summary, &ra.label) {
+                    if ra.rel_mse > 0.0 {
+                        cmp.push(format!("{} {}", ra.label, times(rb.rel_mse / ra.rel_mse)));
+                    }
+                }
+            }
+            if !cmp.is_empty() {
+                let _ = write!(
+                    s,
+                    "At equal time, the final relMSE on {} is larger than on {} by {}: the caustics, which \
+                     every path tracer here finds only by chance, cost more than the smaller light alone \
+                     would. ",
+                    b.scene,
+                    a.scene,
+                    cmp.join(", ")
+                );
+            }
+        }
+    }
+    s.push_str(
+        "The path tracers differ in how they reach the light, not in what they converge to: with a small light \
+         and diffuse walls, connecting to the light (nee, mis) wins by a wide margin over waiting to hit it \
+         (naive); MIS pays for robustness it does not need on purely diffuse scenes and earns it back on glossy \
+         ones; and paths the camera side can only reach by chance (caustics through glass or off a mirror) stay \
+         expensive for all of them: that is what the light-path and bidirectional methods are for.",
+    );
+    s
+}
