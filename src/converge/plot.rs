@@ -75,8 +75,13 @@ pub fn axis_number(v: f64) -> String {
 fn encode_png(path: &Path, buf: Vec<u8>, w: u32, h: u32) -> Result<(), String> {
     let img = image::RgbImage::from_raw(w, h, buf).ok_or("plot buffer does not match its size")?;
     let mut bytes = std::io::Cursor::new(Vec::new());
-    image::DynamicImage::ImageRgb8(img)
-        .write_to(&mut bytes, image::ImageFormat::Png)
+    // Best compression: these files are committed with the report.
+    let encoder = image::codecs::png::PngEncoder::new_with_quality(
+        &mut bytes,
+        image::codecs::png::CompressionType::Best,
+        image::codecs::png::FilterType::Adaptive,
+    );
+    img.write_with_encoder(encoder)
         .map_err(|e| format!("{}: cannot encode PNG: {e}", path.display()))?;
     write_atomically(path, bytes.get_ref()).map_err(|e| e.to_string())
 }

@@ -215,10 +215,25 @@ pub fn paragraph(res: &SceneResult) -> String {
         best.label,
         best.time_to_target.map_or(f64::NAN, |t| t.seconds)
     );
+    let runner_up = s
+        .rows
+        .iter()
+        .filter(|r| r.label != best.label)
+        .filter_map(|r| r.ratio)
+        .fold(f64::INFINITY, f64::min);
     if others.is_empty() {
         p.push_str(". ");
     } else {
-        let _ = write!(p, ", where the others need {} as long. ", others.join(", "));
+        let _ = write!(
+            p,
+            ", where the others need {} as long{}. ",
+            others.join(", "),
+            if runner_up < 1.2 {
+                " (a margin within this measurement's noise: timing on a shared machine, and fireflies)"
+            } else {
+                ""
+            }
+        );
     }
 
     let naive = row(s, "naive");
@@ -242,42 +257,63 @@ pub fn paragraph(res: &SceneResult) -> String {
     }
     if let (Some(n), Some(m)) = (row(s, "nee"), row(s, "mis")) {
         let per_sample = error_per_sample(m) / error_per_sample(n);
-        let speed = samples_per_second(n) / samples_per_second(m).max(1e-30);
-        let glossy = f.glossy_area_fraction > 0.0;
+        let cost = samples_per_second(n) / samples_per_second(m).max(1e-30);
         let _ = write!(
             p,
-            "mis against nee: per sample, mis's error is {:.2} of nee's, and it takes {:.2}× as long per sample \
-             (it traces the BSDF ray's light hit and evaluates both densities). {} ",
-            per_sample,
-            speed,
-            if glossy {
-                "The glossy surfaces are where BSDF sampling beats light sampling, which MIS can use."
-            } else if per_sample > 0.85 {
-                "Every surface here is diffuse and the light is small, so light sampling has the lower variance \
-                 almost everywhere and MIS can only give it back most of the weight: the extra strategy costs \
-                 more than it saves."
-            } else {
-                "MIS gains where BSDF sampling is the better strategy: near the light and on the lit ceiling, \
-                 where a light sample's geometry term is large."
-            }
+            "mis against nee: per sample, mis's error is {per_sample:.2} of nee's, and a sample costs it {cost:.2}× \
+             as much time (it evaluates both strategies' densities at every vertex and keeps four per-strategy \
+             layers beside the image), so at the end it is {} as efficient (relMSE × seconds {:.2e} against \
+             {:.2e}, the measure that does not depend on where the common relMSE falls). ",
+            times(1.0 / (per_sample * cost)),
+            m.rel_mse * m.elapsed,
+            n.rel_mse * n.elapsed
         );
+        if f.glossy_area_fraction > 0.0 {
+            p.push_str(
+                "The glossy surfaces are where BSDF sampling beats light sampling (a narrow lobe that a light \
+                 sample rarely falls into), and MIS takes each strategy where it is good. ",
+            );
+        } else if (0.9..=1.1).contains(&per_sample) {
+            let _ = write!(
+                p,
+                "Their errors per sample agree within 10%: on diffuse surfaces under a small light, light sampling \
+                 has the lower variance almost everywhere, so the MIS weights give it nearly all the weight and the \
+                 BSDF strategy adds little{}{}. ",
+                if cost > 1.05 { " but its cost" } else { ", at little cost: a toss-up" },
+                if f.specular_area_fraction > 0.0 {
+                    " (nor do the specular surfaces change that: neither strategy connects through them)"
+                } else {
+                    ""
+                }
+            );
+        } else if per_sample < 0.9 {
+            p.push_str(
+                "MIS lowers the error per sample: BSDF sampling is the better strategy where a light sample's \
+                 geometry term is large (close to the light) or the light is large, and MIS weights it up there. ",
+            );
+        } else {
+            p.push_str(
+                "mis's error per sample is the higher one here, which theory does not expect of the balance \
+                 heuristic by much (it is never far worse than the better strategy alone, Veach 1997 §9.2): with \
+                 curves this jagged a few bright samples decide it, and another run may reverse it. ",
+            );
+        }
     }
     if f.specular_area_fraction > 0.0 {
-        let through = if f.has_glass && f.has_mirror {
-            "the glass and the mirror"
-        } else if f.has_glass {
-            "the glass"
-        } else {
-            "the mirror"
+        let what = match (f.has_glass, f.has_mirror) {
+            (true, true) => "the glass and the mirror",
+            (true, false) => "the glass",
+            _ => "the mirror",
         };
         let _ = write!(
             p,
-            "The caustics under {through} (light → specular → diffuse → camera) are the hard part: a shadow ray \
-             cannot pass through {through}, so no path tracer here can connect to the light along them; they \
-             are found only when a BSDF-sampled ray from a diffuse surface goes through {through} and happens \
-             to hit the small light. Those rare, bright samples (fireflies) dominate the error of every \
-             integrator on this scene; methods that start paths at the light (light tracing, BDPT, VCM, photon \
-             mapping) are the cure, because for them the camera is easy to reach. "
+            "The caustics of {what} (paths light → specular → diffuse → camera) are the hard part: a light sample \
+             taken on the floor is blocked by the sphere, since a shadow ray cannot follow a refraction or a \
+             mirror reflection, so next event estimation gets nothing along them; they are found only when a \
+             BSDF-sampled ray leaves a diffuse surface, passes the specular bounces and happens to hit the small \
+             light. Those rare, bright samples (fireflies) dominate the error; methods that start paths at the \
+             light (light tracing, BDPT, VCM, photon mapping) are the cure, because from the light the caustic is \
+             easy to reach and so is the camera. "
         );
     }
     p.push_str(&slope_sentences(res));
@@ -304,9 +340,16 @@ fn slope_sentences(res: &SceneResult) -> String {
                 if (fit.slope + 1.0).abs() <= 0.15 {
                     near.push(format!("{} {:.2}", r.label, fit.slope));
                 } else {
+                    let per_sample = r.fit_samples.map(|f| f.slope);
                     let why = if floor_limited {
                         "its error has come down to the reference's own noise, which no render time removes"
                             .to_string()
+                    } else if let Some(ps) = per_sample.filter(|ps| (ps + 1.0).abs() <= 0.15) {
+                        format!(
+                            "against samples its slope is {ps:.2}, so the statistics are as theory says and the \
+                             render's throughput changed during the run (other work on this shared machine takes \
+                             cores away now and then), which bends the curve in time only"
+                        )
                     } else if fit.r2 < 0.9 {
                         format!(
                             "its curve is jagged (r² {:.2}): rare, very bright samples land now and then and \
@@ -589,32 +632,44 @@ fn conclusion(results: &[SceneResult]) -> String {
         })
         .collect();
     let _ = write!(s, "Fastest to the common error: {}. ", winners.join(", "));
-    if results.len() >= 2 {
-        // The same integrator's final error on the scene with and without specular surfaces.
-        let plain = results
+    // The same integrators on a scene without and with specular surfaces: how much their
+    // errors grew says what the caustics cost each of them.
+    let plain = results
+        .iter()
+        .find(|r| r.features.specular_area_fraction == 0.0);
+    let caustic = results
+        .iter()
+        .find(|r| r.features.specular_area_fraction > 0.0);
+    if let (Some(a), Some(b)) = (plain, caustic) {
+        let growth = |label: &str| {
+            let (ra, rb) = (row(&a.summary, label)?, row(&b.summary, label)?);
+            (ra.rel_mse > 0.0).then(|| rb.rel_mse / ra.rel_mse)
+        };
+        let all: Vec<String> = a
+            .summary
+            .rows
             .iter()
-            .find(|r| r.features.specular_area_fraction == 0.0);
-        let caustic = results
-            .iter()
-            .find(|r| r.features.specular_area_fraction > 0.0);
-        if let (Some(a), Some(b)) = (plain, caustic) {
-            let mut cmp = Vec::new();
-            for ra in &a.summary.rows {
-                if let Some(rb) = row(&b.summary, &ra.label) {
-                    if ra.rel_mse > 0.0 {
-                        cmp.push(format!("{} {}", ra.label, times(rb.rel_mse / ra.rel_mse)));
-                    }
-                }
-            }
-            if !cmp.is_empty() {
+            .filter_map(|r| growth(&r.label).map(|g| format!("{} {}", r.label, times(g))))
+            .collect();
+        if !all.is_empty() {
+            let _ = write!(
+                s,
+                "At equal time, the final relMSE on {} is larger than on {} by {}. ",
+                b.scene,
+                a.scene,
+                all.join(", ")
+            );
+        }
+        if let (Some(gn), Some(gl)) = (growth("naive"), growth("nee").or_else(|| growth("mis"))) {
+            if gl > 2.0 * gn {
                 let _ = write!(
                     s,
-                    "At equal time, the final relMSE on {} is larger than on {} by {}: the caustics, which \
-                     every path tracer here finds only by chance, cost more than the smaller light alone \
-                     would. ",
-                    b.scene,
-                    a.scene,
-                    cmp.join(", ")
+                    "For naive every path is found by hitting the light, the caustic ones no harder than the rest, \
+                     so its error grows by what the smaller light costs ({}); next event estimation loses its \
+                     advantage exactly on the caustic paths, which it is left to find by chance like naive, so its \
+                     error grows far more ({}). ",
+                    times(gn),
+                    times(gl)
                 );
             }
         }
@@ -622,9 +677,124 @@ fn conclusion(results: &[SceneResult]) -> String {
     s.push_str(
         "The path tracers differ in how they reach the light, not in what they converge to: with a small light \
          and diffuse walls, connecting to the light (nee, mis) wins by a wide margin over waiting to hit it \
-         (naive); MIS pays for robustness it does not need on purely diffuse scenes and earns it back on glossy \
-         ones; and paths the camera side can only reach by chance (caustics through glass or off a mirror) stay \
-         expensive for all of them: that is what the light-path and bidirectional methods are for.",
+         (naive); MIS pays a little for robustness that diffuse scenes do not need (no built-in scene has a \
+         glossy surface yet, where it would earn that back); and paths the camera side can only reach by chance \
+         (caustics through glass or off a mirror) stay expensive for all of them: that is what the light-path \
+         and bidirectional methods are for.",
     );
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::converge::{Checkpoint, Curve};
+    use crate::film::LayerImage;
+    use crate::session::Stats;
+
+    /// A run whose relMSE is `c / t` over 20 checkpoints from 0.01 s to 1 s at `rate` samples/s.
+    fn run(name: &str, c: f64, rate: f64) -> RunResult {
+        let mut curve = Curve::new(name);
+        for t in super::super::log_schedule(0.01, 1.0, 20) {
+            curve.push(Checkpoint {
+                elapsed: t,
+                spp: 1 + (t * 100.0) as u64,
+                samples: (t * rate) as u64,
+                rel_mse: c / t,
+                ..Default::default()
+            });
+        }
+        RunResult {
+            label: name.into(),
+            settings: RenderSettings::new(name, 1, 1),
+            curve,
+            image: LayerImage::new(1, 1),
+            stats: Stats::default(),
+            wall: 1.0,
+        }
+    }
+
+    fn result(scene: &str, features: SceneFeatures, runs: Vec<RunResult>) -> SceneResult {
+        let summary = Summary::from_curves(runs.iter().map(|r| &r.curve));
+        SceneResult {
+            scene: scene.into(),
+            description: String::new(),
+            features,
+            info: RunInfo {
+                scene: scene.into(),
+                width: 1,
+                height: 1,
+                time: 1.0,
+                checkpoints: 20,
+                threads: 1,
+                reference: "test".into(),
+                reference_floor: None,
+                notes: vec![],
+            },
+            runs,
+            summary,
+        }
+    }
+
+    #[test]
+    fn paragraphs_follow_the_figures() {
+        let diffuse = SceneFeatures {
+            light_area_fraction: 0.005,
+            area_lights: 2,
+            ..Default::default()
+        };
+        let r = result(
+            "box",
+            diffuse.clone(),
+            vec![
+                run("naive", 1.0, 2e6),
+                run("nee", 0.01, 1e6),
+                run("mis", 0.0102, 0.9e6),
+            ],
+        );
+        let p = paragraph(&r);
+        assert!(p.starts_with("**nee** wins here"), "{p}");
+        assert!(p.contains("the light is hard to reach"), "{p}");
+        assert!(p.contains("agree within 10%"), "{p}");
+        assert!(p.contains("are within 0.15 of −1"), "{p}");
+        assert!(!p.contains("caustic") && !p.contains("NaN"), "{p}");
+        // With specular surfaces the caustics are explained; the conclusion compares scenes.
+        let glass = SceneFeatures {
+            specular_area_fraction: 0.1,
+            has_glass: true,
+            ..diffuse
+        };
+        let c = result(
+            "glass",
+            glass,
+            vec![
+                run("naive", 8.0, 2e6),
+                run("nee", 1.0, 1e6),
+                run("mis", 1.0, 1e6),
+            ],
+        );
+        let p = paragraph(&c);
+        assert!(p.contains("The caustics of the glass"), "{p}");
+        let all = conclusion(&[r, c]);
+        assert!(all.contains("naive 8.0×, nee 100×, mis 98×"), "{all}");
+        assert!(all.contains("grows far more (100×)"), "{all}");
+    }
+
+    #[test]
+    fn off_slopes_are_explained() {
+        let mut bent = run("nee", 0.01, 1e6);
+        // Throughput halves midway: the curve bends in time, not in samples.
+        for c in bent.curve.checkpoints.iter_mut() {
+            if c.elapsed > 0.1 {
+                c.elapsed = 0.1 + 2.0 * (c.elapsed - 0.1);
+            }
+        }
+        let r = result("box", SceneFeatures::default(), vec![bent]);
+        let p = slope_sentences(&r);
+        assert!(p.contains("throughput changed"), "{p}");
+        let photon = expectation("photon");
+        assert!(matches!(photon, Expectation::Consistent(_)));
+        assert_eq!(expectation("bdpt"), Expectation::Unbiased);
+        assert!(!strategy("mis").is_empty() && !strategy("no-such").contains("NaN"));
+    }
 }
