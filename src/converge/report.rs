@@ -203,37 +203,58 @@ pub fn paragraph(res: &SceneResult) -> String {
         return "No integrator reached a usable error here; see the table.".into();
     };
     let target = s.target_rel_mse.unwrap_or(f64::NAN);
-    let others: Vec<String> = s
+    let best_time = best.time_to_target.map_or(f64::NAN, |t| t.seconds);
+    let mut others: Vec<&SummaryRow> = s
         .rows
         .iter()
-        .filter(|r| r.label != best.label)
-        .filter_map(|r| r.ratio.map(|x| format!("{} {}", r.label, times(x))))
+        .filter(|r| r.label != best.label && r.ratio.is_some())
         .collect();
-    let _ = write!(
-        p,
-        "**{}** wins here: it reaches the common relMSE {target:.2e} after {:.2} s",
-        best.label,
-        best.time_to_target.map_or(f64::NAN, |t| t.seconds)
-    );
-    let runner_up = s
-        .rows
-        .iter()
-        .filter(|r| r.label != best.label)
-        .filter_map(|r| r.ratio)
-        .fold(f64::INFINITY, f64::min);
-    if others.is_empty() {
-        p.push_str(". ");
-    } else {
-        let _ = write!(
-            p,
-            ", where the others need {} as long{}. ",
-            others.join(", "),
-            if runner_up < 1.2 {
-                " (a margin within this measurement's noise: timing on a shared machine, and fireflies)"
+    others.sort_by(|a, b| {
+        a.ratio
+            .partial_cmp(&b.ratio)
+            .unwrap_or(std::cmp::Ordering::Equal)
+    });
+    let list = |rows: &[&SummaryRow]| {
+        rows.iter()
+            .map(|r| format!("{} {}", r.label, times(r.ratio.unwrap_or(f64::NAN))))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    match others.split_first() {
+        Some((second, rest)) if second.ratio.is_some_and(|x| x < 1.2) => {
+            let _ = write!(
+                p,
+                "**{}** and **{}** tie here: {} reaches the common relMSE {target:.2e} after {best_time:.2} s and {} \
+                 needs {:.2}× as long, a margin within this measurement's noise (timing on a shared machine, and \
+                 fireflies)",
+                best.label,
+                second.label,
+                best.label,
+                second.label,
+                second.ratio.unwrap_or(f64::NAN)
+            );
+            if rest.is_empty() {
+                p.push_str(". ");
             } else {
-                ""
+                let _ = write!(p, "; {} as long. ", list(rest));
             }
-        );
+        }
+        Some(_) => {
+            let _ = write!(
+                p,
+                "**{}** wins here: it reaches the common relMSE {target:.2e} after {best_time:.2} s, where the others \
+                 need {} as long. ",
+                best.label,
+                list(&others)
+            );
+        }
+        None => {
+            let _ = write!(
+                p,
+                "**{}** reaches the common relMSE {target:.2e} after {best_time:.2} s. ",
+                best.label
+            );
+        }
     }
 
     let naive = row(s, "naive");
@@ -307,11 +328,11 @@ pub fn paragraph(res: &SceneResult) -> String {
         };
         let _ = write!(
             p,
-            "The caustics of {what} (paths light → specular → diffuse → camera) are the hard part: a light sample \
-             taken on the floor is blocked by the sphere, since a shadow ray cannot follow a refraction or a \
-             mirror reflection, so next event estimation gets nothing along them; they are found only when a \
-             BSDF-sampled ray leaves a diffuse surface, passes the specular bounces and happens to hit the small \
-             light. Those rare, bright samples (fireflies) dominate the error; methods that start paths at the \
+            "The caustics of {what} (paths light → specular → diffuse → camera) are the hard part: next event \
+             estimation connects a diffuse point straight to the light, which is not the way a caustic's light \
+             comes (a shadow ray cannot follow a refraction or a mirror reflection), so it gets nothing of them; \
+             they are found only when a BSDF-sampled ray leaves a diffuse surface, passes the specular bounces \
+             and happens to hit the small light. Those rare, bright samples (fireflies) dominate the error; methods that start paths at the \
              light (light tracing, BDPT, VCM, photon mapping) are the cure, because from the light the caustic is \
              easy to reach and so is the camera. "
         );
@@ -344,18 +365,18 @@ fn slope_sentences(res: &SceneResult) -> String {
                     let why = if floor_limited {
                         "its error has come down to the reference's own noise, which no render time removes"
                             .to_string()
-                    } else if let Some(ps) = per_sample.filter(|ps| (ps + 1.0).abs() <= 0.15) {
-                        format!(
-                            "against samples its slope is {ps:.2}, so the statistics are as theory says and the \
-                             render's throughput changed during the run (other work on this shared machine takes \
-                             cores away now and then), which bends the curve in time only"
-                        )
-                    } else if fit.r2 < 0.9 {
+                    } else if fit.r2 < 0.95 {
                         format!(
                             "its curve is jagged (r² {:.2}): rare, very bright samples land now and then and \
                              jolt the error up, so a fit over a few seconds says little; the long-run slope of an \
                              unbiased method is still −1",
                             fit.r2
+                        )
+                    } else if let Some(ps) = per_sample.filter(|ps| (ps + 1.0).abs() <= 0.1) {
+                        format!(
+                            "against samples its slope is {ps:.2}, so the statistics are as theory says and the \
+                             render's throughput changed during the run (other work on this shared machine takes \
+                             cores away now and then), which bends the curve in time only"
                         )
                     } else if fit.slope < -1.0 {
                         "the first checkpoints, at one or two samples per pixel, carry more than the asymptotic \
@@ -626,9 +647,19 @@ fn conclusion(results: &[SceneResult]) -> String {
     let winners: Vec<String> = results
         .iter()
         .filter_map(|r| {
-            r.summary
-                .fastest()
-                .map(|b| format!("{} on {}", b.label, r.scene))
+            let b = r.summary.fastest()?;
+            let tied: Vec<&str> = r
+                .summary
+                .rows
+                .iter()
+                .filter(|x| x.label != b.label && x.ratio.is_some_and(|q| q < 1.2))
+                .map(|x| x.label.as_str())
+                .collect();
+            Some(if tied.is_empty() {
+                format!("{} on {}", b.label, r.scene)
+            } else {
+                format!("{} on {} (tied with {})", b.label, r.scene, tied.join(", "))
+            })
         })
         .collect();
     let _ = write!(s, "Fastest to the common error: {}. ", winners.join(", "));
@@ -753,11 +784,21 @@ mod tests {
             ],
         );
         let p = paragraph(&r);
-        assert!(p.starts_with("**nee** wins here"), "{p}");
+        assert!(p.starts_with("**nee** and **mis** tie here"), "{p}");
         assert!(p.contains("the light is hard to reach"), "{p}");
         assert!(p.contains("agree within 10%"), "{p}");
         assert!(p.contains("are within 0.15 of −1"), "{p}");
         assert!(!p.contains("caustic") && !p.contains("NaN"), "{p}");
+        let two = result(
+            "box",
+            diffuse.clone(),
+            vec![run("naive", 1.0, 2e6), run("nee", 0.01, 1e6)],
+        );
+        let p2 = paragraph(&two);
+        assert!(
+            p2.starts_with("**nee** wins here") && p2.contains("naive 100× as long"),
+            "{p2}"
+        );
         // With specular surfaces the caustics are explained; the conclusion compares scenes.
         let glass = SceneFeatures {
             specular_area_fraction: 0.1,
