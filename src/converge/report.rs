@@ -672,9 +672,11 @@ fn conclusion(results: &[SceneResult]) -> String {
         .iter()
         .find(|r| r.features.specular_area_fraction > 0.0);
     if let (Some(a), Some(b)) = (plain, caustic) {
+        // Per sample (relMSE × samples), so that the scenes' different ray costs drop out.
         let growth = |label: &str| {
             let (ra, rb) = (row(&a.summary, label)?, row(&b.summary, label)?);
-            (ra.rel_mse > 0.0).then(|| rb.rel_mse / ra.rel_mse)
+            let (ea, eb) = (error_per_sample(ra), error_per_sample(rb));
+            (ea > 0.0).then(|| eb / ea).filter(|g| g.is_finite())
         };
         let all: Vec<String> = a
             .summary
@@ -685,7 +687,8 @@ fn conclusion(results: &[SceneResult]) -> String {
         if !all.is_empty() {
             let _ = write!(
                 s,
-                "At equal time, the final relMSE on {} is larger than on {} by {}. ",
+                "Per sample (relMSE × samples at the end, which leaves out that a ray costs more in one scene \
+                 than in the other), the error on {} is larger than on {} by {}. ",
                 b.scene,
                 a.scene,
                 all.join(", ")
@@ -817,7 +820,7 @@ mod tests {
         let p = paragraph(&c);
         assert!(p.contains("The caustics of the glass"), "{p}");
         let all = conclusion(&[r, c]);
-        assert!(all.contains("naive 8.0×, nee 100×, mis 98×"), "{all}");
+        assert!(all.contains("naive 8.0×, nee 100×, mis 109×"), "{all}");
         assert!(all.contains("grows far more (100×)"), "{all}");
     }
 
