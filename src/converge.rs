@@ -745,13 +745,13 @@ pub struct RunResult {
     pub curve: Curve,
     pub image: LayerImage,
     pub stats: Stats,
-    /// Wall seconds from starting the session to its last checkpoint.
+    /// Wall seconds this run held the machine: rendering, waking and pausing, checkpoints.
     pub wall: f64,
 }
 
 /// Renders `settings` for `opts.time` render seconds, taking `opts.checkpoints` checkpoints
 /// evenly spaced in log time from the end of the first pass to the end, and calls `progress`
-/// after each. The last checkpoint's image is the final image.
+/// after each. The last checkpoint's image is the final image. (One run of [`run_all`].)
 pub fn run_one(
     scene: Arc<Scene>,
     label: &str,
@@ -760,6 +760,102 @@ pub fn run_one(
     opts: &ConvergeOptions,
     progress: &mut dyn FnMut(&Checkpoint),
 ) -> Result<RunResult, String> {
+    let runs = [(label.to_string(), settings.clone())];
+    let mut out = run_all(scene, &runs, reference, opts, &mut |_, c| progress(c))?;
+    out.pop().ok_or_else(|| "no run".to_string())
+}
+
+/// Render seconds one run renders before another takes its turn (see [`run_all`]).
+pub const SLICE_SECONDS: f64 = 0.05;
+
+/// One run in progress inside [`run_all`].
+struct Live {
+    label: String,
+    settings: RenderSettings,
+    session: RenderSession,
+    curve: Curve,
+    schedule: Vec<f64>,
+    next: usize,
+    elapsed: f64,
+    samples: u64,
+    image: Option<LayerImage>,
+    wall: f64,
+}
+
+impl Live {
+    fn done(&self) -> bool {
+        self.image.is_some()
+    }
+
+    /// Lets the session render until `until` render seconds (by a wall-clock bound that never
+    /// oversleeps it), or, with `None`, until every pixel has a sample; then pauses it.
+    fn render_until(&mut self, until: Option<f64>, limit: f64) -> Result<(), String> {
+        let t0 = Instant::now();
+        let starts = self.session.pass_starts();
+        self.session.resume();
+        // Start the clock once the session renders again (a busy machine may take a while to
+        // wake its thread): from then on wall time bounds render time from above.
+        while self.session.pass_starts() == starts {
+            std::thread::sleep(Duration::from_micros(50));
+            if t0.elapsed() > Duration::from_secs(30) {
+                return Err(format!("{}: the render thread does not answer", self.label));
+            }
+        }
+        let resumed = Instant::now();
+        match until {
+            Some(due) => loop {
+                let estimate = self.elapsed + resumed.elapsed().as_secs_f64();
+                if estimate >= due {
+                    break;
+                }
+                std::thread::sleep(Duration::from_secs_f64((due - estimate).min(0.02)));
+            },
+            None => {
+                let mut next_look = limit;
+                while self.session.stats().spp < 1 {
+                    std::thread::sleep(Duration::from_micros(500));
+                    if self.elapsed + resumed.elapsed().as_secs_f64() > next_look {
+                        next_look += 0.1 * limit;
+                        // Wall time bounds render time from above: look at the real figure.
+                        self.session.pause_and_wait();
+                        let st = self.session.stats();
+                        if st.spp < 1 && st.elapsed >= limit {
+                            return Err(self.too_slow(st.elapsed, 2.0 * limit));
+                        }
+                        self.session.resume();
+                    }
+                }
+            }
+        }
+        self.session.pause_and_wait();
+        self.elapsed = self.session.stats().elapsed;
+        self.wall += t0.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    fn too_slow(&self, elapsed: f64, time: f64) -> String {
+        format!(
+            "{}: one pass at {}×{} takes more than {elapsed:.3} s, too long for checkpoints within --time {time}: \
+             give a longer time or a smaller image",
+            self.label, self.settings.width, self.settings.height
+        )
+    }
+}
+
+/// Renders every one of `runs` (label, settings) for `opts.time` render seconds, as
+/// [`run_one`] does for one, but taking turns: all sessions are open at once, and the one with
+/// the least render time so far renders next, for [`SLICE_SECONDS`] or up to its next
+/// checkpoint, while the others are paused. So whatever else the machine is doing (a shared
+/// machine's load comes and goes over seconds) falls on every integrator alike, and their
+/// times stay comparable; paused time is not render time, so the figures are unchanged by it.
+/// `progress` hears each checkpoint with its run's index.
+pub fn run_all(
+    scene: Arc<Scene>,
+    runs: &[(String, RenderSettings)],
+    reference: &LayerImage,
+    opts: &ConvergeOptions,
+    progress: &mut dyn FnMut(usize, &Checkpoint),
+) -> Result<Vec<RunResult>, String> {
     if !(opts.time > 0.0 && opts.time.is_finite()) {
         return Err(format!(
             "--time {}: must be a positive number of seconds",
@@ -769,94 +865,92 @@ pub fn run_one(
     if opts.checkpoints < 2 {
         return Err(format!("{} checkpoints: need at least 2", opts.checkpoints));
     }
-    if (settings.width, settings.height) != (reference.width, reference.height) {
-        return Err(format!(
-            "{label}: the render is {}×{} but the reference {}×{}",
-            settings.width, settings.height, reference.width, reference.height
-        ));
-    }
-    let mut s = settings.clone();
-    s.spp_limit = None;
-    s.time_limit = None;
-    let wall0 = Instant::now();
-    let mut session = RenderSession::new(scene, s)?;
-    let mut curve = Curve::new(label);
-    // The first checkpoint comes once every pixel has a sample: before that the image has
-    // black bands, and its error says nothing about the integrator.
-    let too_slow = |elapsed: f64| {
-        format!(
-            "{label}: one pass at {}×{} takes more than {elapsed:.3} s, too long for checkpoints \
-             within --time {}: give a longer time or a smaller image",
-            settings.width, settings.height, opts.time
-        )
-    };
-    let mut next_look = 0.5 * opts.time;
-    while session.stats().spp < 1 {
-        std::thread::sleep(Duration::from_micros(500));
-        if wall0.elapsed().as_secs_f64() > next_look {
-            next_look += 0.1 * opts.time;
-            // Wall time bounds render time from above: look at the real figure.
-            session.pause_and_wait();
-            let st = session.stats();
-            if st.spp < 1 && st.elapsed >= 0.5 * opts.time {
-                return Err(too_slow(st.elapsed));
-            }
-            session.resume();
+    let mut lives = Vec::new();
+    for (label, settings) in runs {
+        if (settings.width, settings.height) != (reference.width, reference.height) {
+            return Err(format!(
+                "{label}: the render is {}×{} but the reference {}×{}",
+                settings.width, settings.height, reference.width, reference.height
+            ));
         }
-    }
-    session.pause_and_wait();
-    let (first, mut image) = curve.checkpoint_paused(&session, reference)?;
-    progress(&first);
-    if first.elapsed >= 0.5 * opts.time {
-        return Err(too_slow(first.elapsed));
-    }
-    let schedule = log_schedule(first.elapsed, opts.time, opts.checkpoints);
-    let mut last_elapsed = first.elapsed;
-    let mut last_samples = first.samples;
-    let mut i = 1;
-    while i < schedule.len() {
-        let due = schedule[i];
-        let starts = session.pass_starts();
-        session.resume();
-        // Start the clock once the session renders again (a busy machine may take a while to
-        // wake its thread): from then on wall time bounds render time from above, so this
-        // never oversleeps a checkpoint.
-        while session.pass_starts() == starts && !session.is_finished() {
-            std::thread::sleep(Duration::from_micros(50));
-        }
-        let resumed = Instant::now();
-        loop {
-            let estimate = last_elapsed + resumed.elapsed().as_secs_f64();
-            if estimate >= due {
-                break;
-            }
-            std::thread::sleep(Duration::from_secs_f64((due - estimate).min(0.02)));
-        }
+        let mut s = settings.clone();
+        s.spp_limit = None;
+        s.time_limit = None;
+        let t0 = Instant::now();
+        let session = RenderSession::new(scene.clone(), s)?;
         session.pause_and_wait();
-        let stats = session.stats();
-        if stats.samples == last_samples {
+        let elapsed = session.stats().elapsed;
+        lives.push(Live {
+            label: label.clone(),
+            settings: settings.clone(),
+            session,
+            curve: Curve::new(label),
+            schedule: Vec::new(),
+            next: 1,
+            elapsed,
+            samples: 0,
+            image: None,
+            wall: t0.elapsed().as_secs_f64(),
+        });
+    }
+    // The run with the least render time goes next.
+    let behind = |lives: &[Live]| {
+        (0..lives.len())
+            .filter(|&i| !lives[i].done())
+            .min_by(|&a, &b| lives[a].elapsed.total_cmp(&lives[b].elapsed))
+    };
+    while let Some(i) = behind(&lives) {
+        let live = &mut lives[i];
+        if live.curve.checkpoints.is_empty() {
+            // The first checkpoint comes once every pixel has a sample: before that the image
+            // has black bands, and its error says nothing about the integrator.
+            live.render_until(None, 0.5 * opts.time)?;
+            let t0 = Instant::now();
+            let (first, image) = live.curve.checkpoint_paused(&live.session, reference)?;
+            live.wall += t0.elapsed().as_secs_f64();
+            progress(i, &first);
+            if first.elapsed >= 0.5 * opts.time {
+                return Err(live.too_slow(first.elapsed, opts.time));
+            }
+            live.schedule = log_schedule(first.elapsed, opts.time, opts.checkpoints);
+            live.samples = first.samples;
+            if live.schedule.len() < 2 {
+                live.image = Some(image);
+            }
+            continue;
+        }
+        let due = live.schedule[live.next];
+        let slice_end = live.elapsed + SLICE_SECONDS;
+        let at_checkpoint = slice_end >= due;
+        live.render_until(Some(due.min(slice_end)), opts.time)?;
+        if !at_checkpoint {
+            continue;
+        }
+        if live.session.stats().samples == live.samples {
             continue; // nothing rendered since the last checkpoint: not a new point, go on
         }
-        let (c, img) = curve.checkpoint_paused(&session, reference)?;
-        progress(&c);
-        last_elapsed = c.elapsed;
-        last_samples = c.samples;
-        i += 1;
-        if i == schedule.len() {
-            image = img;
+        let t0 = Instant::now();
+        let (c, image) = live.curve.checkpoint_paused(&live.session, reference)?;
+        live.wall += t0.elapsed().as_secs_f64();
+        progress(i, &c);
+        live.samples = c.samples;
+        live.next += 1;
+        if live.next == live.schedule.len() {
+            live.image = Some(image);
+            live.session.stop();
         }
     }
-    let wall = wall0.elapsed().as_secs_f64();
-    let stats = session.stats();
-    session.stop();
-    Ok(RunResult {
-        label: label.to_string(),
-        settings: settings.clone(),
-        curve,
-        image,
-        stats,
-        wall,
-    })
+    Ok(lives
+        .into_iter()
+        .map(|l| RunResult {
+            stats: l.session.stats(),
+            label: l.label,
+            settings: l.settings,
+            curve: l.curve,
+            image: l.image.unwrap_or_else(|| LayerImage::new(1, 1)),
+            wall: l.wall,
+        })
+        .collect())
 }
 
 /// Notes for the runs whose final error is within 3× of the reference's own noise: below

@@ -5,8 +5,9 @@ use super::commands::parse_params;
 use bidirlab::converge::output::{file_stem, summary_table, write_outputs, OutputOptions, RunInfo};
 use bidirlab::converge::report::{generate, ReportOptions};
 use bidirlab::converge::{
-    check_shared_params, floor_notes, obtain_reference, parse_integrator_list, run_one,
+    check_shared_params, floor_notes, obtain_reference, parse_integrator_list, run_all,
     settings_for, ConvergeOptions, ReferenceChoice, DEFAULT_CHECKPOINTS, MIN_CHECKPOINTS,
+    SLICE_SECONDS,
 };
 use bidirlab::integrators;
 use bidirlab::scene::builtin;
@@ -189,28 +190,35 @@ pub fn converge(a: &ConvergeArgs) -> Result<(), String> {
         time: a.time,
         checkpoints: a.checkpoints,
     };
-    let mut runs = Vec::new();
-    for (spec, s) in specs.iter().zip(&settings) {
-        print!("  {:<24}", spec.label);
-        let _ = std::io::stdout().flush();
-        let mut n = 0usize;
-        let r = run_one(
-            scene.clone(),
-            &spec.label,
-            s,
-            &reference.image,
-            &opts,
-            &mut |_| {
-                n += 1;
-                if n.is_multiple_of(4) {
-                    print!(".");
-                    let _ = std::io::stdout().flush();
-                }
-            },
-        )?;
+    let labelled: Vec<(String, RenderSettings)> = specs
+        .iter()
+        .map(|s| s.label.clone())
+        .zip(settings.iter().cloned())
+        .collect();
+    println!(
+        "rendering them in turns of {} ms of render time each, so that other work on the machine falls on all alike …",
+        (SLICE_SECONDS * 1e3).round()
+    );
+    let mut n = 0usize;
+    let runs = run_all(
+        scene.clone(),
+        &labelled,
+        &reference.image,
+        &opts,
+        &mut |_, _| {
+            n += 1;
+            if n.is_multiple_of(4) {
+                print!(".");
+                let _ = std::io::stdout().flush();
+            }
+        },
+    )?;
+    println!();
+    for r in &runs {
         let last = r.curve.last().copied().unwrap_or_default();
         println!(
-            " {} spp in {:.2} s, relMSE {:.3e}, {} dropped; {} checkpoints took {:.1} ms (wall {:.2} s)",
+            "  {:<24} {} spp in {:.2} s, relMSE {:.3e}, {} dropped; {} checkpoints took {:.1} ms (wall {:.2} s)",
+            r.label,
             last.spp,
             last.elapsed,
             last.rel_mse,
@@ -219,7 +227,6 @@ pub fn converge(a: &ConvergeArgs) -> Result<(), String> {
             r.curve.overhead() * 1e3,
             r.wall
         );
-        runs.push(r);
     }
     let mut notes = notes;
     for n in floor_notes(&runs, reference.noise_floor) {

@@ -11,7 +11,7 @@
 
 use super::output::{summary_table, write_outputs, OutputOptions, RunInfo};
 use super::{
-    obtain_reference, run_one, settings_for, ConvergeOptions, IntegratorSpec, ReferenceChoice,
+    obtain_reference, run_all, settings_for, ConvergeOptions, IntegratorSpec, ReferenceChoice,
     RunResult, Summary, SummaryRow,
 };
 use crate::integrators;
@@ -492,23 +492,25 @@ pub fn generate(
             time: opts.time,
             checkpoints: opts.checkpoints,
         };
-        let mut runs = Vec::new();
-        for (spec, s) in specs.iter().zip(&settings) {
-            let r = run_one(
-                scene.clone(),
-                &spec.label,
-                s,
-                &reference.image,
-                &copts,
-                &mut |_| {},
-            )?;
+        let labelled: Vec<(String, RenderSettings)> = specs
+            .iter()
+            .map(|s| s.label.clone())
+            .zip(settings.iter().cloned())
+            .collect();
+        let runs = run_all(
+            scene.clone(),
+            &labelled,
+            &reference.image,
+            &copts,
+            &mut |_, _| {},
+        )?;
+        for r in &runs {
             log(&format!(
                 "{name}: {} {} spp, relMSE {:.3e}",
-                spec.label,
+                r.label,
                 r.stats.spp,
                 r.curve.last().map_or(f64::NAN, |c| c.rel_mse)
             ));
-            runs.push(r);
         }
         let mut notes = notes;
         notes.extend(super::floor_notes(&runs, reference.noise_floor));
@@ -565,8 +567,10 @@ pub fn report_markdown(
          regenerate it, which is how the claims below are checked). Each integrator renders each built-in scene \
          for the same {} s of render time on {} render thread{} at {}×{}, with {} checkpoints evenly spaced in log \
          time; every checkpoint scores the image against the scene's reference while the render is paused, so \
-         scoring costs no render time. Figures come from one run on a shared machine: expect a few percent of \
-         timing noise, and more in the ratios of the jagged curves.\n",
+         scoring costs no render time. The integrators of a scene render in turns of {} ms of render time (the \
+         one behind goes next), so that other work on the machine, which comes and goes over seconds, falls on \
+         all of them alike. Figures come from one run on a shared machine: expect some timing noise, and more \
+         in the ratios of the jagged curves.\n",
         opts.time,
         opts.width,
         opts.height,
@@ -575,7 +579,8 @@ pub fn report_markdown(
         if opts.threads == 1 || (opts.threads == 0 && cores == 1) { "" } else { "s" },
         opts.width,
         opts.height,
-        opts.checkpoints
+        opts.checkpoints,
+        (super::SLICE_SECONDS * 1e3).round()
     );
     let _ = writeln!(
         s,
