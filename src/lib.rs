@@ -12,6 +12,7 @@ pub mod accel;
 pub mod bench;
 pub mod bsdf;
 pub mod camera;
+pub mod converge;
 pub mod film;
 pub mod image_io;
 pub mod integrators;

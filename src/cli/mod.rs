@@ -3,6 +3,7 @@ use clap::{Parser, Subcommand};
 
 mod bench;
 mod commands;
+mod converge;
 
 #[derive(Parser)]
 #[command(
@@ -96,6 +97,10 @@ enum Command {
         #[arg(long)]
         integrators: bool,
     },
+    /// Run integrators for equal time against a reference: error over time, plots, summary
+    Converge(converge::ConvergeArgs),
+    /// Regenerate docs/tradeoffs.md: every integrator on every built-in scene
+    Report(converge::ReportArgs),
 }
 
 pub fn run() -> i32 {
@@ -142,6 +147,8 @@ pub fn run() -> i32 {
             sampler,
         }),
         Some(Command::Info { scene, integrators }) => commands::info(scene.as_deref(), integrators),
+        Some(Command::Converge(args)) => converge::converge(&args),
+        Some(Command::Report(args)) => converge::report(&args),
     };
     match result {
         Ok(()) => 0,
