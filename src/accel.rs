@@ -226,14 +226,21 @@ fn build_params(_triangles: usize) -> BvhBuildParams {
     BvhBuildParams::slow_build()
 }
 
+/// How far a ray origin is pushed off a surface at `p`: 16 ulps of its largest coordinate
+/// (about 4× pbrt-v4's γ₇ bound on the barycentric hit point's error), plus a floor for points
+/// at the origin.
+#[inline]
+pub fn surface_offset(p: Vec3) -> f32 {
+    p.abs().max_element() * 1e-6 + 1e-9
+}
+
 /// Pushes a surface point off the surface, to the side of `n_geometric` that `dir` leaves
 /// towards, by a few ulps of the point's largest coordinate: enough to clear the rounding error
 /// of the barycentric hit point (pbrt-v4 §6.8.6 bounds it by γ₇ Σ|bᵢpᵢ|), and so small that
 /// no light can leak through a corner where two walls meet.
 #[inline]
 pub fn offset_origin(p: Vec3, n_geometric: Vec3, dir: Vec3) -> Vec3 {
-    let magnitude = p.abs().max_element();
-    let eps = magnitude * 4e-6 + 1e-9;
+    let eps = surface_offset(p);
     let n = if n_geometric.dot(dir) < 0.0 {
         -n_geometric
     } else {

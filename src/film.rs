@@ -2,11 +2,12 @@
 //! that render threads own one at a time (each band behind its own lock, so a snapshot never
 //! waits for more than one band's work). Layer 0 is the image; integrators add per-strategy
 //! layers after it. A sample with a NaN or infinite value in any layer is dropped whole and
-//! counted, never stored.
+//! counted, never stored; each pixel divides by the samples it actually kept.
 //!
 //! Light-path methods splat into a [`SplatBuffer`] per thread, merged with
-//! [`Film::add_splats`]; splats are pre-scaled so that one pass of them weighs like one sample
-//! per pixel, which keeps a single divisor (the band's pass count) for every layer.
+//! [`Film::add_splats`] into sums of their own, divided by the number of light passes
+//! ([`Film::count_splat_pass`]), so a pause in the middle of a pass cannot scale the splats of
+//! one band differently from another's.
 
 use crate::Color;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -16,6 +17,9 @@ use std::sync::{Mutex, MutexGuard};
 /// a band is worth a task.
 pub const BAND_ROWS: u32 = 4;
 
+/// The most layers an integrator may declare (the per-sample value buffer is on the stack).
+pub const MAX_LAYERS: usize = 16;
+
 pub struct Band {
     pub y0: u32,
     pub rows: u32,
@@ -23,6 +27,10 @@ pub struct Band {
     sums: Vec<f64>,
     /// Σ x² of the image layer, per pixel and channel, for variance estimates.
     squares: Vec<f64>,
+    /// Samples kept per pixel.
+    counts: Vec<u64>,
+    /// Light-path splats, laid out as `sums`.
+    splats: Vec<f64>,
     /// Complete passes over this band.
     pub passes: u64,
 }
@@ -33,6 +41,7 @@ pub struct Film {
     layers: Vec<String>,
     bands: Vec<Mutex<Band>>,
     dropped: AtomicU64,
+    splat_passes: AtomicU64,
 }
 
 /// Mean RGB values of one layer, row-major, y down.
@@ -63,8 +72,13 @@ impl LayerImage {
 }
 
 impl Film {
+    /// A film with the given layers (at least the image; at most [`MAX_LAYERS`]).
     pub fn new(width: u32, height: u32, layers: Vec<String>) -> Self {
-        assert!(!layers.is_empty(), "a film has at least the image layer");
+        assert!(
+            !layers.is_empty() && layers.len() <= MAX_LAYERS,
+            "a film has 1 to {MAX_LAYERS} layers, not {}",
+            layers.len()
+        );
         let stride = layers.len() * 3;
         let bands = (0..height.div_ceil(BAND_ROWS))
             .map(|b| {
@@ -76,6 +90,8 @@ impl Film {
                     rows,
                     sums: vec![0.0; n * stride],
                     squares: vec![0.0; n * 3],
+                    counts: vec![0; n],
+                    splats: Vec::new(),
                     passes: 0,
                 })
             })
@@ -86,6 +102,7 @@ impl Film {
             layers,
             bands,
             dropped: AtomicU64::new(0),
+            splat_passes: AtomicU64::new(0),
         }
     }
 
@@ -124,48 +141,53 @@ impl Film {
             .unwrap_or(0)
     }
 
-    /// Mean of `layer` per pixel. Pixels of a band with no pass yet are black.
+    /// Mean of `layer` per pixel: camera samples over the samples kept, plus splats over the
+    /// light passes. Pixels with no sample yet are black.
     pub fn snapshot(&self, layer: usize) -> LayerImage {
         let mut img = LayerImage::new(self.width, self.height);
         let stride = self.layers.len() * 3;
+        let splat_passes = self.splat_passes.load(Ordering::Acquire);
+        let inv_splat = if splat_passes > 0 {
+            1.0 / splat_passes as f64
+        } else {
+            0.0
+        };
         for i in 0..self.bands.len() {
             let band = self.lock_band(i);
-            if band.passes == 0 {
-                continue;
-            }
-            let inv = 1.0 / band.passes as f64;
-            let n = (band.rows * self.width) as usize;
             let base = (band.y0 * self.width) as usize;
-            for p in 0..n {
-                let s = &band.sums[p * stride + layer * 3..p * stride + layer * 3 + 3];
-                img.pixels[base + p] = Color::new(
-                    (s[0] * inv) as f32,
-                    (s[1] * inv) as f32,
-                    (s[2] * inv) as f32,
-                );
+            for p in 0..(band.rows * self.width) as usize {
+                let at = p * stride + layer * 3;
+                let n = band.counts[p];
+                let inv = if n > 0 { 1.0 / n as f64 } else { 0.0 };
+                let mut c = [0.0f32; 3];
+                for (k, ck) in c.iter_mut().enumerate() {
+                    let splat = band.splats.get(at + k).copied().unwrap_or(0.0);
+                    *ck = (band.sums[at + k] * inv + splat * inv_splat) as f32;
+                }
+                img.pixels[base + p] = Color::from(c);
             }
         }
         img
     }
 
-    /// Per-pixel variance of the image layer's mean (sample variance / n), for error bars.
+    /// Per-pixel variance of the image layer's mean of camera samples (sample variance / n),
+    /// for error bars.
     pub fn variance_of_mean(&self) -> LayerImage {
         let mut img = LayerImage::new(self.width, self.height);
         let stride = self.layers.len() * 3;
         for i in 0..self.bands.len() {
             let band = self.lock_band(i);
-            if band.passes < 2 {
-                continue;
-            }
-            let n_s = band.passes as f64;
             let base = (band.y0 * self.width) as usize;
             for p in 0..(band.rows * self.width) as usize {
+                let n = band.counts[p] as f64;
+                if n < 2.0 {
+                    continue;
+                }
                 let mut v = [0.0f32; 3];
                 for (c, vc) in v.iter_mut().enumerate() {
-                    let mean = band.sums[p * stride + c] / n_s;
-                    let var =
-                        (band.squares[p * 3 + c] / n_s - mean * mean).max(0.0) * n_s / (n_s - 1.0);
-                    *vc = (var / n_s) as f32;
+                    let mean = band.sums[p * stride + c] / n;
+                    let var = (band.squares[p * 3 + c] / n - mean * mean).max(0.0) * n / (n - 1.0);
+                    *vc = (var / n) as f32;
                 }
                 img.pixels[base + p] = Color::from(v);
             }
@@ -173,24 +195,34 @@ impl Film {
         img
     }
 
-    /// Adds a thread's splats to every band (splat values are already scaled, see module doc).
+    /// Adds a thread's splats (already scaled so that one light pass weighs like one sample
+    /// per pixel) and its dropped-splat count.
     pub fn add_splats(&self, splats: &SplatBuffer) {
         let stride = self.layers.len() * 3;
+        self.count_dropped(splats.dropped);
         for i in 0..self.bands.len() {
             let mut band = self.lock_band(i);
             let base = (band.y0 * self.width) as usize;
             let n = (band.rows * self.width) as usize;
+            if band.splats.is_empty() {
+                band.splats = vec![0.0; n * stride];
+            }
             for p in 0..n {
                 for (l, layer) in splats.layers.iter().enumerate() {
                     let v = layer[base + p];
                     if v != Color::ZERO {
                         for c in 0..3 {
-                            band.sums[p * stride + l * 3 + c] += v[c] as f64;
+                            band.splats[p * stride + l * 3 + c] += v[c] as f64;
                         }
                     }
                 }
             }
         }
+    }
+
+    /// Declares one more complete pass of light-path splats: their divisor.
+    pub fn count_splat_pass(&self) {
+        self.splat_passes.fetch_add(1, Ordering::Release);
     }
 }
 
@@ -214,7 +246,13 @@ impl Band {
         q[0] += v.x * v.x;
         q[1] += v.y * v.y;
         q[2] += v.z * v.z;
+        self.counts[p] += 1;
         true
+    }
+
+    /// Samples kept at pixel `p` of this band.
+    pub fn samples_at(&self, p: usize) -> u64 {
+        self.counts[p]
     }
 }
 
@@ -265,8 +303,9 @@ mod tests {
                 assert!(!band.add_sample(p, &[Color::splat(f32::NAN), Color::ZERO]));
                 assert!(!band.add_sample(p, &[Color::ONE, Color::splat(f32::INFINITY)]));
             }
-            band.passes += 2;
+            band.passes += 4;
         }
+        // The two dropped samples neither count nor darken: the mean is over the two kept.
         let img = film.snapshot(0);
         assert!(img.pixels.iter().all(|&c| c == Color::splat(2.0)));
         let extra = film.snapshot(1);
@@ -305,11 +344,10 @@ mod tests {
         let mut s = SplatBuffer::new(4, 6, 1);
         s.splat(0, 1, 5, Color::splat(4.0));
         s.splat(0, 1, 5, Color::splat(f32::NAN));
-        for b in 0..film.band_count() {
-            film.lock_band(b).passes = 2;
-        }
         film.add_splats(&s);
-        assert_eq!(s.dropped, 1);
+        film.count_splat_pass();
+        film.count_splat_pass();
+        assert_eq!(film.dropped(), 1);
         let img = film.snapshot(0);
         assert_eq!(img.get(1, 5), Color::splat(2.0));
         assert_eq!(img.get(0, 0), Color::ZERO);

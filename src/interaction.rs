@@ -33,6 +33,8 @@ pub struct ScatterSample {
     pub weight: Color,
     pub pdf: f32,
     pub delta: bool,
+    /// Relative index of refraction crossed (1 for reflection); see [`crate::bsdf::BsdfSample`].
+    pub eta: f32,
 }
 
 impl SurfaceInteraction {
@@ -148,6 +150,7 @@ impl SurfaceInteraction {
             weight,
             pdf: s.pdf,
             delta: s.delta,
+            eta: s.eta,
         })
     }
 }

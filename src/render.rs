@@ -71,8 +71,12 @@ impl<'a> Tracer<'a> {
     #[inline]
     pub fn occluded(&mut self, from: Vec3, to: Vec3, skip_from: u32, skip_to: u32) -> bool {
         self.counts.shadow += 1;
-        // Parametric on the unnormalised direction: t = 1 is the end point (pbrt-v4's SpawnRayTo).
-        let (dir, t_max) = (to - from, 1.0 - 1e-4);
+        // Parametric on the unnormalised direction: t = 1 is the end point (pbrt-v4's SpawnRayTo),
+        // stopping short of it by the same few ulps that `offset_origin` keeps off a surface,
+        // so an occluder a millimetre from a distant light still casts its shadow.
+        let dir = to - from;
+        let margin = crate::accel::surface_offset(to) / dir.length().max(1e-30);
+        let t_max = 1.0 - margin.min(0.5);
         if let Some(log) = &mut self.log {
             log.push(LoggedRay {
                 origin: from,
@@ -129,7 +133,7 @@ pub fn render_pass(
             return; // already rendered (a pass resumed after a cancel)
         }
         let mut tracer = Tracer::new(ctx.scene);
-        let mut values = [Color::ZERO; 16];
+        let mut values = [Color::ZERO; crate::film::MAX_LAYERS];
         let values = &mut values[..layer_count];
         let mut dropped = 0u64;
         let width = film.width;

@@ -108,13 +108,13 @@ impl Sampler {
     }
 }
 
-/// The scramble seed of coordinate `k` of a dimension pair, from the pair's hash: multiplying
-/// by distinct odd constants is a bijection that changes every high bit, where
-/// `laine_karras` reads its multiplier, so the coordinates' scrambles are unrelated.
+/// The scramble seed of coordinate `k` of a dimension pair: an independent hash of the pair's
+/// hash per coordinate, as Burley's per-dimension seeds are. (Cheaper derivations such as odd
+/// multiples of one hash tie the seeds' low bits, and so the coordinates' top-digit flips.)
 #[inline(always)]
 fn scramble_seed(pair_hash: u32, k: u32) -> u32 {
-    const ODD: [u32; 2] = [0x2C1B_3C6D, 0x297A_2D39];
-    (pair_hash ^ 0x0B5D_4E37).wrapping_mul(ODD[k as usize])
+    const SALT: [u32; 2] = [0x0B5D_4E37, 0x3C6E_F372];
+    hash_u32(pair_hash ^ SALT[k as usize])
 }
 
 /// Largest f32 below one: keeps `u * n` strictly below `n` when picking among n items.

@@ -96,6 +96,9 @@ struct RunState {
     /// Passes started (or resumed after a pause): tells a caller that rendering has restarted.
     starts: AtomicU64,
     elapsed_nanos: AtomicU64,
+    /// When the pass now running started: `stats` adds its time so far, so rates are right
+    /// in the middle of a long pass too.
+    pass_started: std::sync::Mutex<Option<Instant>>,
     totals: PassTotals,
 }
 
@@ -111,6 +114,10 @@ pub struct RenderSession {
     pool: Arc<rayon::ThreadPool>,
     pool_threads: usize,
     run: Run,
+}
+
+fn lock<T>(m: &std::sync::Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
 fn make_pool(threads: usize) -> Result<Arc<rayon::ThreadPool>, String> {
@@ -136,21 +143,27 @@ impl RenderSession {
         })
     }
 
-    fn start_run(
-        scene: &Arc<Scene>,
-        pool: &Arc<rayon::ThreadPool>,
-        settings: RenderSettings,
-    ) -> Result<Run, String> {
-        if settings.width == 0
-            || settings.height == 0
-            || settings.width > 16384
-            || settings.height > 16384
-        {
+    /// Everything that can make `settings` unusable, checked before anything is stopped.
+    pub fn validate(settings: &RenderSettings) -> Result<(), String> {
+        let ok = |n: u32| (1..=16384).contains(&n);
+        if !ok(settings.width) || !ok(settings.height) {
             return Err(format!(
                 "image size {}×{} must be within 1..16384",
                 settings.width, settings.height
             ));
         }
+        if settings.time_limit.is_some_and(|t| !(t >= 0.0)) {
+            return Err("the time limit must be a non-negative number of seconds".into());
+        }
+        integrators::create(&settings.integrator, &settings.params).map(|_| ())
+    }
+
+    fn start_run(
+        scene: &Arc<Scene>,
+        pool: &Arc<rayon::ThreadPool>,
+        settings: RenderSettings,
+    ) -> Result<Run, String> {
+        Self::validate(&settings)?;
         let (integrator, values) = integrators::create(&settings.integrator, &settings.params)?;
         let film = Arc::new(Film::new(
             settings.width,
@@ -164,6 +177,7 @@ impl RenderSession {
             busy: AtomicBool::new(false),
             starts: AtomicU64::new(0),
             elapsed_nanos: AtomicU64::new(0),
+            pass_started: std::sync::Mutex::new(None),
             totals: PassTotals::default(),
         });
         let (scene, pool, film2, state2) =
@@ -182,8 +196,19 @@ impl RenderSession {
                     sampler,
                     seed,
                 };
+                // Looked at before each band: a cancel, a pause or the time limit ends a pass
+                // early (the bands already done keep their extra sample).
+                let over_time = || {
+                    time_limit.is_some_and(|t| {
+                        let running =
+                            lock(&state2.pass_started).map_or(0.0, |t0| t0.elapsed().as_secs_f64());
+                        state2.elapsed_nanos.load(Ordering::Relaxed) as f64 * 1e-9 + running >= t
+                    })
+                };
                 let stop = || {
-                    state2.cancel.load(Ordering::Relaxed) || state2.paused.load(Ordering::Relaxed)
+                    state2.cancel.load(Ordering::Relaxed)
+                        || state2.paused.load(Ordering::Relaxed)
+                        || over_time()
                 };
                 let mut pass = 0u64;
                 while !state2.cancel.load(Ordering::Relaxed) {
@@ -208,11 +233,17 @@ impl RenderSession {
                     }
                     state2.starts.fetch_add(1, Ordering::SeqCst);
                     let t0 = Instant::now();
+                    *lock(&state2.pass_started) = Some(t0);
                     let done =
                         pool.install(|| render_pass(&ctx, &film2, pass, &stop, &state2.totals));
-                    state2
-                        .elapsed_nanos
-                        .fetch_add(t0.elapsed().as_nanos() as u64, Ordering::Relaxed);
+                    {
+                        // Under the lock, so `stats` never counts this pass twice or not at all.
+                        let mut started = lock(&state2.pass_started);
+                        state2
+                            .elapsed_nanos
+                            .fetch_add(t0.elapsed().as_nanos() as u64, Ordering::Relaxed);
+                        *started = None;
+                    }
                     state2.busy.store(false, Ordering::SeqCst);
                     if done {
                         pass += 1;
@@ -239,18 +270,22 @@ impl RenderSession {
     /// Stops the current render (within one band's work) and starts anew with `settings`.
     /// On invalid settings the current render is kept and the error returned.
     pub fn restart(&mut self, settings: RenderSettings) -> Result<(), String> {
-        integrators::create(&settings.integrator, &settings.params)?;
+        Self::validate(&settings)?;
+        let pool = if settings.threads != self.pool_threads {
+            make_pool(settings.threads)?
+        } else {
+            self.pool.clone()
+        };
         self.stop();
-        if settings.threads != self.pool_threads {
-            self.pool = make_pool(settings.threads)?;
-            self.pool_threads = settings.threads;
-        }
+        self.pool = pool;
+        self.pool_threads = settings.threads;
         self.run = Self::start_run(&self.scene, &self.pool, settings)?;
         Ok(())
     }
 
-    /// Replaces the scene and restarts.
+    /// Replaces the scene and restarts (invalid settings keep the current scene and render).
     pub fn set_scene(&mut self, scene: Arc<Scene>, settings: RenderSettings) -> Result<(), String> {
+        Self::validate(&settings)?;
         self.stop();
         self.scene = scene;
         self.restart(settings)
@@ -308,12 +343,22 @@ impl RenderSession {
         self.run.state.finished.load(Ordering::Relaxed)
     }
 
+    /// True while the render thread is alive (false once finished, stopped, or failed).
+    pub fn is_running(&self) -> bool {
+        self.run.thread.as_ref().is_some_and(|t| !t.is_finished())
+    }
+
     pub fn stats(&self) -> Stats {
         let s = &self.run.state;
+        let elapsed = {
+            let started = lock(&s.pass_started);
+            let running = started.map_or(0.0, |t| t.elapsed().as_secs_f64());
+            s.elapsed_nanos.load(Ordering::Relaxed) as f64 * 1e-9 + running
+        };
         Stats {
             integrator: self.run.settings.integrator.clone(),
             spp: self.run.film.min_passes(),
-            elapsed: s.elapsed_nanos.load(Ordering::Relaxed) as f64 * 1e-9,
+            elapsed,
             samples: s.totals.samples.load(Ordering::Relaxed),
             closest_rays: s.totals.closest_rays.load(Ordering::Relaxed),
             shadow_rays: s.totals.shadow_rays.load(Ordering::Relaxed),

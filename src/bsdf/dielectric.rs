@@ -38,6 +38,7 @@ pub fn sample(eta: f32, wo: Vec3, u: f32, mode: TransportMode) -> Option<BsdfSam
             f: Color::splat(r / wi.z.abs()),
             pdf: r,
             delta: true,
+            eta: 1.0,
         });
     }
     // Refraction: relative index seen from wo's side.
@@ -65,6 +66,7 @@ pub fn sample(eta: f32, wo: Vec3, u: f32, mode: TransportMode) -> Option<BsdfSam
         f: Color::splat(t * scale / cos_t),
         pdf: t,
         delta: true,
+        eta: eta_rel,
     })
 }
 

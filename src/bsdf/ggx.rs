@@ -83,6 +83,7 @@ pub fn sample(reflectance: Color, alpha: f32, wo: Vec3, u: Vec2) -> Option<BsdfS
         f: eval(reflectance, alpha, wo, wi),
         pdf,
         delta: false,
+        eta: 1.0,
     })
 }
 

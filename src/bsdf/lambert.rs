@@ -35,5 +35,6 @@ pub fn sample(albedo: Color, wo: Vec3, u: Vec2) -> Option<BsdfSample> {
         f: albedo * FRAC_1_PI,
         pdf,
         delta: false,
+        eta: 1.0,
     })
 }

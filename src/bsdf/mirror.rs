@@ -17,5 +17,6 @@ pub fn sample(reflectance: Color, wo: Vec3) -> Option<BsdfSample> {
         f: reflectance / c,
         pdf: 1.0,
         delta: true,
+        eta: 1.0,
     })
 }

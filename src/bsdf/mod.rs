@@ -43,6 +43,10 @@ pub struct BsdfSample {
     pub f: Color,
     pub pdf: f32,
     pub delta: bool,
+    /// Relative index of refraction crossed (η of the side entered over the side left):
+    /// 1 for reflection. Radiance carries 1/η² through a refraction, which Russian roulette
+    /// must not read as lost energy (pbrt-v4 §13.2's etaScale).
+    pub eta: f32,
 }
 
 impl BsdfSample {

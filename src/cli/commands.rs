@@ -84,7 +84,7 @@ pub fn render(
         indicatif::ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} {msg}")
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
-    while !session.is_finished() {
+    while !session.is_finished() && session.is_running() {
         std::thread::sleep(Duration::from_millis(100));
         let st = session.stats();
         if settings.time_limit.is_some() {
@@ -100,6 +100,11 @@ pub fn render(
     }
     session.wait();
     bar.finish_and_clear();
+    if !session.is_finished() {
+        return Err(
+            "the render stopped before its limit (a render thread failed; see above)".into(),
+        );
+    }
     let st = session.stats();
     let image = session.snapshot(0);
     write_image(output, &image, exposure).map_err(|e| e.to_string())?;

@@ -188,6 +188,9 @@ impl PathTracer {
         let scene = tracer.scene;
         let layers = out.len() > 1;
         let mut beta = Color::ONE;
+        // Product of η² over the refractions so far: β·eta_scale is the throughput Russian
+        // roulette should judge, without radiance's 1/η² compression inside glass.
+        let mut eta_scale = 1.0f32;
         let (mut origin, mut dir, mut skip) = (origin, dir, skip);
         // The previous vertex, for the MIS weight of emission found by BSDF sampling.
         let mut prev_specular = true;
@@ -201,9 +204,9 @@ impl PathTracer {
             // warps get their own Sobol pairs; the discrete choices share one.
             let u_light = sampler.next_2d();
             let u_dir = sampler.next_2d();
+            let u_light_select = sampler.next_2d();
             let u_choices = sampler.next_2d();
-            let (u_light_select, u_lobe) = (u_choices.x, u_choices.y);
-            let u_rr = sampler.next_1d();
+            let (u_lobe, u_rr) = (u_choices.x, u_choices.y);
 
             // Emission found by the BSDF-sampled ray that reached this point.
             let light_index = scene.triangle_light[hit.triangle as usize];
@@ -272,6 +275,7 @@ impl PathTracer {
                 break;
             };
             beta *= s.weight;
+            eta_scale *= s.eta * s.eta;
             prev_specular = s.delta;
             prev_pdf = s.pdf;
             prev_p = si.p;
@@ -280,9 +284,9 @@ impl PathTracer {
             skip = hit.triangle;
             depth += 1;
 
-            // Russian roulette (pbrt-v4 §13.1.5): survive with probability min(max β, 0.95).
+            // Russian roulette (pbrt-v4 §13.1.5): survive with probability min(max β·η², 0.95).
             if depth > self.rr_depth {
-                let survive = beta.max_element().min(0.95);
+                let survive = (beta.max_element() * eta_scale).min(0.95);
                 if u_rr >= survive {
                     break;
                 }

@@ -52,18 +52,18 @@ impl Distribution1D {
         self.buckets.is_empty()
     }
 
-    /// Returns (index, probability) for u in [0, 1).
+    /// Returns (index, probability): `u_bucket` picks a bucket, `u_coin` decides between it
+    /// and its alias. Two numbers, not one split in two, because an f32 has 24 bits: with a
+    /// million entries a single number would leave the coin 4 bits, biasing the choice.
     #[inline]
-    pub fn sample(&self, u: f32) -> Option<(usize, f32)> {
+    pub fn sample(&self, u_bucket: f32, u_coin: f32) -> Option<(usize, f32)> {
         let n = self.buckets.len();
         if n == 0 {
             return None;
         }
-        let x = u * n as f32;
-        let i = (x as usize).min(n - 1);
-        let frac = x - i as f32;
+        let i = ((u_bucket * n as f32) as usize).min(n - 1);
         let (keep, alias) = self.buckets[i];
-        let chosen = if frac < keep { i } else { alias as usize };
+        let chosen = if u_coin < keep { i } else { alias as usize };
         let p = self.pmf[chosen];
         (p > 0.0).then_some((chosen, p))
     }
@@ -86,7 +86,7 @@ mod tests {
         let mut counts = [0usize; 6];
         let mut rng = crate::sampler::Pcg32::new(1, 1);
         for _ in 0..n {
-            let (i, p) = d.sample(rng.next_f32()).unwrap();
+            let (i, p) = d.sample(rng.next_f32(), rng.next_f32()).unwrap();
             assert!((p - d.pmf(i)).abs() < 1e-7);
             counts[i] += 1;
         }
@@ -95,6 +95,32 @@ mod tests {
             let expected = if w[i].is_finite() { w[i] / total } else { 0.0 };
             assert!((c as f32 / n as f32 - expected).abs() < 0.003, "{i}: {c}");
         }
-        assert!(Distribution1D::new(&[0.0, 0.0]).sample(0.5).is_none());
+        assert!(Distribution1D::new(&[0.0, 0.0]).sample(0.5, 0.5).is_none());
+    }
+
+    /// A million non-uniform weights: per block of 4096 entries the chosen frequency matches
+    /// the block's probability within four standard deviations (the case one shared random
+    /// number got wrong).
+    #[test]
+    fn a_million_entries_are_chosen_in_proportion() {
+        let n = 1 << 20;
+        let w: Vec<f32> = (0..n).map(|i| 1.0 + ((i * 7919) % 13) as f32).collect();
+        let d = Distribution1D::new(&w);
+        let draws = 4_000_000;
+        let mut counts = vec![0u32; n >> 12];
+        let mut rng = crate::sampler::Pcg32::new(5, 3);
+        for _ in 0..draws {
+            let (i, _) = d.sample(rng.next_f32(), rng.next_f32()).unwrap();
+            counts[i >> 12] += 1;
+        }
+        for (b, &c) in counts.iter().enumerate() {
+            let p: f64 = (b << 12..(b + 1) << 12).map(|i| d.pmf(i) as f64).sum();
+            let expected = p * draws as f64;
+            let sd = (expected * (1.0 - p)).sqrt();
+            assert!(
+                (c as f64 - expected).abs() < 4.0 * sd,
+                "block {b}: {c} vs {expected:.0} ± {sd:.0}"
+            );
+        }
     }
 }

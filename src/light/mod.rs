@@ -55,7 +55,12 @@ impl Light {
                 cos_inner,
                 cos_outer,
                 ..
-            } => 2.0 * PI * (1.0 - 0.5 * (cos_inner + cos_outer)) * luminance(*intensity),
+            } => {
+                // ∫ falloff dω: full intensity inside the inner cone, then the squared linear
+                // ramp in cos θ, whose mean over the ramp is 1/3.
+                let ramp = (cos_inner - cos_outer).max(0.0) / 3.0;
+                2.0 * PI * ((1.0 - cos_inner) + ramp) * luminance(*intensity)
+            }
             Light::Directional { irradiance, .. } => {
                 PI * scene_radius * scene_radius * luminance(*irradiance)
             }
@@ -147,8 +152,8 @@ impl LightSampler {
 
     /// Picks a light: (index, probability).
     #[inline]
-    pub fn sample(&self, u: f32) -> Option<(usize, f32)> {
-        self.distribution.sample(u)
+    pub fn sample(&self, u: Vec2) -> Option<(usize, f32)> {
+        self.distribution.sample(u.x, u.y)
     }
 
     #[inline]
@@ -182,7 +187,7 @@ pub struct LightSample {
 
 /// Samples a light and a point on it as seen from `p` (pbrt-v4 §12.2).
 #[inline(always)]
-pub fn sample_li(scene: &Scene, p: Vec3, u_select: f32, u: Vec2) -> Option<LightSample> {
+pub fn sample_li(scene: &Scene, p: Vec3, u_select: Vec2, u: Vec2) -> Option<LightSample> {
     let (index, pmf) = scene.light_sampler.sample(u_select)?;
     match scene.lights[index] {
         Light::Area {

@@ -112,7 +112,9 @@ fn import(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Scene, String
         }
         if let Some((scheme, _)) = uri.split_once("://") {
             if scheme != "file" {
-                return Err(format!("{what} refers to '{uri}': only files and data: URIs are supported"));
+                return Err(format!(
+                    "{what} refers to '{uri}': only files and data: URIs are supported"
+                ));
             }
         }
         let Some(base) = base else {
@@ -144,8 +146,9 @@ fn import(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Scene, String
     let buffers = gltf::import_buffers(&document, base, blob).map_err(describe)?;
     let mut images = Vec::new();
     for img in document.images() {
-        let data = gltf::image::Data::from_source(img.source(), base.or(Some(Path::new("."))), &buffers)
-            .map_err(|e| format!("image {} cannot be decoded: {}", img.index(), describe(e)))?;
+        let data =
+            gltf::image::Data::from_source(img.source(), base.or(Some(Path::new("."))), &buffers)
+                .map_err(|e| format!("image {} cannot be decoded: {}", img.index(), describe(e)))?;
         images.push(data);
     }
 
@@ -292,7 +295,11 @@ fn import(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Scene, String
     });
     tex_coord_of_material.push(0);
     b.textures = textures;
-    if document.meshes().flat_map(|m| m.primitives().collect::<Vec<_>>()).any(|p| p.material().index().is_none()) {
+    if document
+        .meshes()
+        .flat_map(|m| m.primitives().collect::<Vec<_>>())
+        .any(|p| p.material().index().is_none())
+    {
         b.notes.push("primitives without a material use glTF's default: white, metallic 1, roughness 1 (a rough GGX conductor, α = 1)".into());
     }
 
@@ -333,7 +340,15 @@ fn import(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Scene, String
         }
         if let Some(mesh) = node.mesh() {
             for prim in mesh.primitives() {
-                add_primitive(&mut b, &buffers, &prim, world, default_material, &tex_coord_of_material, &mut ignored)
+                add_primitive(
+                    &mut b,
+                    &buffers,
+                    &prim,
+                    world,
+                    default_material,
+                    &tex_coord_of_material,
+                    &mut ignored,
+                )
                 .map_err(|e| {
                     format!(
                         "mesh {} ('{}') primitive {}: {e}",
@@ -578,9 +593,10 @@ fn add_primitive(
         .read_tex_coords(tex_coord)
         .map(|t| t.into_f32().map(Vec2::from).collect());
     let count = positions.len();
-    let textured = b.materials.get(material as usize).is_some_and(|m| {
-        m.base_color_texture.is_some() || m.emissive_texture.is_some()
-    });
+    let textured = b
+        .materials
+        .get(material as usize)
+        .is_some_and(|m| m.base_color_texture.is_some() || m.emissive_texture.is_some());
     if textured && uvs.is_none() {
         ignored.insert(format!(
             "a textured primitive without TEXCOORD_{tex_coord} (its texture is read at uv = 0)"
