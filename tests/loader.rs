@@ -299,3 +299,61 @@ fn decode_base64(s: &str) -> Vec<u8> {
     }
     out
 }
+
+/// A mirroring transform (negative determinant) flips the winding: the loader swaps vertices so
+/// the front face, and so the emitting side and the geometric normal, stay where the file put
+/// them; and a TRIANGLE_STRIP gives the same triangles as the list.
+#[test]
+fn mirrored_nodes_and_strips_keep_the_front_face() {
+    let p = floor_scene("mirrored", json!([]), json!([]), lambert(0.5), json!({}));
+    let mut v: Value = serde_json::from_slice(&std::fs::read(&p).unwrap()).unwrap();
+    v["nodes"][0]["scale"] = json!([-2.0, 2.0, 2.0]);
+    let mirrored = dir().join("mirrored2.gltf");
+    std::fs::write(&mirrored, serde_json::to_vec(&v).unwrap()).unwrap();
+    let s = load(&mirrored).unwrap();
+    for t in &s.triangles {
+        assert!(
+            t.cross().normalize().y > 0.99,
+            "the front face must still point up"
+        );
+    }
+    // The same quad as a TRIANGLE_STRIP over vertices 0 1 3 2 (glTF: triangle k is
+    // (v_k, v_k+1, v_k+2) for even k, (v_k, v_k+2, v_k+1) for odd k): both faces point up,
+    // as the list's do.
+    let mut v: Value = serde_json::from_slice(&std::fs::read(&p).unwrap()).unwrap();
+    let strip_indices: Vec<u8> = [0u16, 3, 1, 2]
+        .iter()
+        .flat_map(|i| i.to_le_bytes())
+        .collect();
+    std::fs::write(dir().join("strip.bin"), &strip_indices).unwrap();
+    v["buffers"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({ "uri": "strip.bin", "byteLength": 8 }));
+    v["bufferViews"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({ "buffer": 1, "byteOffset": 0, "byteLength": 8 }));
+    v["accessors"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({ "bufferView": 3, "componentType": 5123, "count": 4, "type": "SCALAR" }));
+    v["meshes"][0]["primitives"][0]["mode"] = json!(5);
+    v["meshes"][0]["primitives"][0]["indices"] = json!(3);
+    let strip = dir().join("strip.gltf");
+    std::fs::write(&strip, serde_json::to_vec(&v).unwrap()).unwrap();
+    let s = load(&strip).unwrap();
+    assert_eq!(s.triangles.len(), 2);
+    let area: f32 = s.triangles.iter().map(|t| t.area()).sum();
+    assert!(
+        (area - 16.0).abs() < 1e-3,
+        "the strip covers the 4×4 m floor: {area}"
+    );
+    for t in &s.triangles {
+        assert!(
+            t.cross().normalize().y > 0.99,
+            "strip triangle faces down: {:?}",
+            t.p
+        );
+    }
+}

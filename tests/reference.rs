@@ -109,14 +109,25 @@ fn forward_integrators_match_mitsuba_on_the_cornell_box() {
     }
 }
 
-/// The strategies' layers of `mis`: weighted ones sum to the image, and each unweighted one
-/// converges to the image on its own (BSDF alone = naive, light alone = nee).
+/// The strategies' layers of `mis`: unweighted, each is exactly what the single-strategy
+/// integrator computes with the same sample streams (BSDF alone = `naive`, light alone =
+/// `nee`), so each converges to the image on its own; weighted, they add up to the image.
 #[test]
-fn mis_layers_sum_to_the_image_and_each_converges_alone() {
+fn mis_layers_are_the_single_strategy_images() {
     let scene = builtin("cornell-box");
-    let (film, _) = render(&scene, settings("mis", 64, 64, 64, &[]));
+    let (film, _) = render(&scene, settings("mis", 48, 48, 8, &[]));
     let names = film.layer_names().to_vec();
     let layer = |n: &str| film.snapshot(names.iter().position(|l| l == n).unwrap());
+    for (name, twin) in [("unweighted/bsdf", "naive"), ("unweighted/light", "nee")] {
+        let a = layer(name);
+        let b = render(&scene, settings(twin, 48, 48, 8, &[])).0.snapshot(0);
+        for (x, y) in a.pixels.iter().zip(&b.pixels) {
+            assert!(
+                (*x - *y).abs().max_element() <= 1e-4 * (1.0 + y.max_element()),
+                "{name} vs {twin}: {x} {y}"
+            );
+        }
+    }
     let (img, wb, wl) = (
         film.snapshot(0),
         layer("weighted/bsdf"),
@@ -126,14 +137,6 @@ fn mis_layers_sum_to_the_image_and_each_converges_alone() {
         let sum = wb.pixels[i] + wl.pixels[i];
         assert!(
             (sum - img.pixels[i]).abs().max_element() <= 1e-5 * (1.0 + img.pixels[i].max_element())
-        );
-    }
-    let total = img.mean();
-    for n in ["unweighted/bsdf", "unweighted/light"] {
-        let m = layer(n).mean();
-        assert!(
-            ((m - total) / total).abs().max_element() < 0.03,
-            "{n}: {m} vs {total}"
         );
     }
 }

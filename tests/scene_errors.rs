@@ -208,3 +208,57 @@ fn scene_without_camera_is_framed() {
     );
     assert!(s.camera.position.z > 1.0 && s.camera.forward.z < -0.99);
 }
+
+#[test]
+fn shared_or_cyclic_nodes() {
+    // A node listed twice as a child: in a tree-walk it would be instanced 2^depth times.
+    let mut v = cornell_json();
+    let n = v["nodes"].as_array().unwrap().len();
+    v["nodes"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({ "name": "twice", "children": [0, 0] }));
+    v["scenes"][0]["nodes"] = json!([n]);
+    let p = write_json("shared-node.gltf", &v);
+    expect_error(&p, &["node 0", "reached twice"]);
+    // A cycle: 0 → 1 → 0.
+    let mut v = cornell_json();
+    v["nodes"][0]["children"] = json!([1]);
+    v["nodes"][1]["children"] = json!([0]);
+    v["scenes"][0]["nodes"] = json!([0]);
+    let p = write_json("cycle.gltf", &v);
+    let e = match load(&p) {
+        Ok(_) => panic!("a cyclic hierarchy loaded"),
+        Err(e) => e.to_string(),
+    };
+    assert!(
+        e.contains("cycle") || e.contains("reached twice") || e.contains("invalid"),
+        "{e}"
+    );
+}
+
+#[test]
+fn absurd_accessor_counts() {
+    // A sparse accessor without a buffer view would be filled with `count` zeros: refuse
+    // a count no real file has instead of allocating it.
+    let mut v = cornell_json();
+    let acc = v["accessors"].as_array().unwrap().len();
+    v["accessors"].as_array_mut().unwrap().push(json!({
+        "componentType": 5126, "count": 10_000_000_000u64, "type": "VEC3",
+        "min": [0.0, 0.0, 0.0], "max": [0.0, 0.0, 0.0],
+        "sparse": { "count": 1, "indices": { "bufferView": 0, "componentType": 5125 }, "values": { "bufferView": 0 } }
+    }));
+    v["meshes"][0]["primitives"][0]["attributes"]["POSITION"] = json!(acc);
+    let p = write_json("huge.gltf", &v);
+    expect_error(&p, &["accessor"]);
+    let mut v = cornell_json();
+    v["accessors"][0]["count"] = json!(0);
+    let p = write_json("empty.gltf", &v);
+    expect_error(&p, &["accessor"]);
+    // More elements than the buffer view holds.
+    let mut v = cornell_json();
+    let count = v["accessors"][0]["count"].as_u64().unwrap();
+    v["accessors"][0]["count"] = json!(count * 50);
+    let p = write_json("overrun.gltf", &v);
+    expect_error(&p, &["accessor"]);
+}

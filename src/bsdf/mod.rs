@@ -307,6 +307,70 @@ mod tests {
         }
     }
 
+    /// Delta lobes and mixtures with them: the mean sampled weight is the lobe's albedo
+    /// (mirror: R; glass in importance mode: R + T = 1; radiance mode: R + T/η² entering), and
+    /// a mixture's is the weighted sum of its parts'.
+    #[test]
+    fn delta_lobes_and_mixtures_conserve_what_they_should() {
+        let mut rng = Pcg32::new(4, 4);
+        let wo = Vec3::new(0.6, 0.0, 0.8);
+        let glass = Lobe::Dielectric { eta: 1.5 };
+        let r = fresnel_dielectric(0.8, 1.5) as f64;
+        let cases = [
+            (
+                Bsdf::single(Lobe::Mirror {
+                    reflectance: Color::splat(0.9),
+                }),
+                TransportMode::Radiance,
+                0.9,
+            ),
+            (Bsdf::single(glass), TransportMode::Importance, 1.0),
+            (
+                Bsdf::single(glass),
+                TransportMode::Radiance,
+                r + (1.0 - r) / 2.25,
+            ),
+            (
+                Bsdf::mix(
+                    Lobe::Lambert {
+                        albedo: Color::splat(0.5),
+                    },
+                    Lobe::Mirror {
+                        reflectance: Color::splat(0.9),
+                    },
+                    0.3,
+                ),
+                TransportMode::Radiance,
+                0.7 * 0.5 + 0.3 * 0.9,
+            ),
+            (
+                Bsdf::single(Lobe::Lambert {
+                    albedo: Color::splat(0.5),
+                })
+                .mixed_with(glass, 0.25),
+                TransportMode::Importance,
+                0.75 * 0.5 + 0.25,
+            ),
+        ];
+        for (bsdf, mode, expected) in cases {
+            let n = 200_000;
+            let (mut sum, mut sq) = (0.0f64, 0.0f64);
+            for _ in 0..n {
+                let u = Vec2::new(rng.next_f32(), rng.next_f32());
+                if let Some(s) = bsdf.sample(wo, rng.next_f32(), u, mode) {
+                    let w = s.weight().x as f64;
+                    sum += w;
+                    sq += w * w;
+                }
+            }
+            let (m, se) = mean_se(sum, sq, n);
+            assert!(
+                (m - expected).abs() < 4.0 * se + 1e-4,
+                "{bsdf:?} {mode:?}: {m} vs {expected} ± {se}"
+            );
+        }
+    }
+
     /// Helmholtz reciprocity of the non-delta lobes: f(wo, wi) = f(wi, wo).
     #[test]
     fn reflection_is_reciprocal() {

@@ -10,8 +10,8 @@ mod distribution;
 
 pub use distribution::Distribution1D;
 
-use crate::math::{luminance, square_to_triangle, Frame};
-use crate::scene::{Material, PunctualLight, Scene, Texture, Triangle};
+use crate::math::{area_to_solid_angle, luminance, square_to_triangle, Frame};
+use crate::scene::{Material, PunctualLight, Scene, Triangle};
 use crate::Color;
 use glam::{Vec2, Vec3};
 use std::f32::consts::PI;
@@ -82,7 +82,6 @@ pub fn spot_falloff(cos_theta: f32, cos_inner: f32, cos_outer: f32) -> f32 {
 pub fn collect_lights(
     triangles: &[Triangle],
     materials: &[Material],
-    _textures: &[Texture],
     punctual: &[PunctualLight],
 ) -> (Vec<Light>, Vec<u32>) {
     let mut lights = Vec::new();
@@ -216,7 +215,8 @@ pub fn sample_li(scene: &Scene, p: Vec3, u_select: Vec2, u: Vec2) -> Option<Ligh
                 wi,
                 point: q,
                 distance,
-                pdf: pmf * dist2 / (cos_light * area),
+                // Uniform by area (pdf 1/A), converted to solid angle at p.
+                pdf: pmf * area_to_solid_angle(1.0 / area, dist2, cos_light),
                 delta: false,
                 triangle,
             })
@@ -290,7 +290,7 @@ pub fn pdf_li(scene: &Scene, p: Vec3, triangle: u32, q: Vec3) -> f32 {
         if cos_light <= 0.0 {
             return 0.0;
         }
-        scene.light_sampler.pmf(index as usize) * dist2 / (cos_light * area)
+        scene.light_sampler.pmf(index as usize) * area_to_solid_angle(1.0 / area, dist2, cos_light)
     } else {
         0.0
     }

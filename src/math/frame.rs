@@ -31,16 +31,6 @@ impl Frame {
     pub fn to_world(&self, v: Vec3) -> Vec3 {
         self.x * v.x + self.y * v.y + self.z * v.z
     }
-
-    /// The same frame seen from the other side (z flipped, handedness kept).
-    #[inline]
-    pub fn flipped(&self) -> Self {
-        Frame {
-            x: self.y,
-            y: self.x,
-            z: -self.z,
-        }
-    }
 }
 
 #[cfg(test)]
@@ -62,8 +52,7 @@ mod tests {
             assert!(f.x.dot(f.y).abs() < 1e-5 && f.x.dot(n).abs() < 1e-5);
             let v = Vec3::new(0.3, -0.4, 0.5);
             assert!((f.to_world(f.to_local(v)) - v).length() < 1e-5);
-            let g = f.flipped();
-            assert!((g.x.cross(g.y) - g.z).length() < 1e-5);
+            assert!((f.x.cross(f.y) - f.z).length() < 1e-5, "right-handed");
         }
     }
 }

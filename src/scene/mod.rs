@@ -192,12 +192,8 @@ impl SceneBuilder {
             }
         };
         let accel = Accel::build(&self.triangles);
-        let (lights, triangle_light) = crate::light::collect_lights(
-            &self.triangles,
-            &self.materials,
-            &self.textures,
-            &self.punctual,
-        );
+        let (lights, triangle_light) =
+            crate::light::collect_lights(&self.triangles, &self.materials, &self.punctual);
         let radius = (0.5 * (bounds_max - bounds_min).length()).max(1e-6);
         let powers: Vec<f32> = lights
             .iter()
