@@ -21,6 +21,7 @@
 pub mod output;
 pub mod plot;
 pub mod report;
+pub mod text;
 
 use crate::film::LayerImage;
 use crate::integrators;
