@@ -282,9 +282,14 @@ pub fn paragraph(res: &SceneResult) -> String {
         let _ = write!(
             p,
             "mis against nee: per sample, mis's error is {per_sample:.2} of nee's, and a sample costs it {cost:.2}× \
-             as much time (it evaluates both strategies' densities at every vertex and keeps four per-strategy \
-             layers beside the image), so at the end it is {} as efficient (relMSE × seconds {:.2e} against \
-             {:.2e}, the measure that does not depend on where the common relMSE falls). ",
+             as much time{}, so at the end it is {} as efficient (relMSE × seconds {:.2e} against {:.2e}, the \
+             measure that does not depend on where the common relMSE falls). ",
+            if cost > 1.05 {
+                " (it evaluates both strategies' densities at every vertex and keeps four per-strategy layers \
+                 beside the image)"
+            } else {
+                ""
+            },
             times(1.0 / (per_sample * cost)),
             m.rel_mse * m.elapsed,
             n.rel_mse * n.elapsed
