@@ -384,10 +384,13 @@ fn slope_sentences(res: &SceneResult) -> String {
                              cores away now and then), which bends the curve in time only"
                         )
                     } else if fit.slope < -1.0 {
-                        "the first checkpoints, at one or two samples per pixel, carry more than the asymptotic \
-                         variance (and the Sobol sampler stratifies the first dimensions), so the early error \
-                         falls faster than 1/t"
-                            .to_string()
+                        format!(
+                            "the first passes take longer per sample than later ones (threads waking, caches \
+                             cold), which stretches the early times, and the Sobol sampler's stratification of \
+                             the first dimensions makes the error fall a little faster than 1/samples (its slope \
+                             against samples is {})",
+                            per_sample.map_or("—".to_string(), |v| format!("{v:.2}"))
+                        )
                     } else {
                         "its error is dominated by rare paths that few samples have found yet: until they are \
                          sampled often enough the error falls slower than 1/t (pre-asymptotic behaviour of a \
