@@ -766,8 +766,14 @@ pub fn run_one(
     out.pop().ok_or_else(|| "no run".to_string())
 }
 
-/// Render seconds one run renders before another takes its turn (see [`run_all`]).
+/// Render seconds one run renders before another takes its turn, at most (see [`run_all`]).
 pub const SLICE_SECONDS: f64 = 0.05;
+
+/// A turn's length for a run `elapsed` render seconds in: a quarter of that, from 2 ms up to
+/// [`SLICE_SECONDS`], so that even the first tenths of a second are shared out finely.
+pub fn slice_for(elapsed: f64) -> f64 {
+    (0.25 * elapsed).clamp(0.002, SLICE_SECONDS)
+}
 
 /// One run in progress inside [`run_all`].
 struct Live {
@@ -789,8 +795,9 @@ impl Live {
     }
 
     /// Lets the session render until `until` render seconds (by a wall-clock bound that never
-    /// oversleeps it), or, with `None`, until every pixel has a sample; then pauses it.
-    fn render_until(&mut self, until: Option<f64>, limit: f64) -> Result<(), String> {
+    /// oversleeps it) or, with `first_pass`, until every pixel has a sample if that is sooner;
+    /// then pauses it.
+    fn render_until(&mut self, until: f64, first_pass: bool) -> Result<(), String> {
         let t0 = Instant::now();
         let starts = self.session.pass_starts();
         self.session.resume();
@@ -803,30 +810,17 @@ impl Live {
             }
         }
         let resumed = Instant::now();
-        match until {
-            Some(due) => loop {
-                let estimate = self.elapsed + resumed.elapsed().as_secs_f64();
-                if estimate >= due {
-                    break;
-                }
-                std::thread::sleep(Duration::from_secs_f64((due - estimate).min(0.02)));
-            },
-            None => {
-                let mut next_look = limit;
-                while self.session.stats().spp < 1 {
-                    std::thread::sleep(Duration::from_micros(500));
-                    if self.elapsed + resumed.elapsed().as_secs_f64() > next_look {
-                        next_look += 0.1 * limit;
-                        // Wall time bounds render time from above: look at the real figure.
-                        self.session.pause_and_wait();
-                        let st = self.session.stats();
-                        if st.spp < 1 && st.elapsed >= limit {
-                            return Err(self.too_slow(st.elapsed, 2.0 * limit));
-                        }
-                        self.session.resume();
-                    }
-                }
+        loop {
+            let estimate = self.elapsed + resumed.elapsed().as_secs_f64();
+            if estimate >= until || (first_pass && self.session.stats().spp >= 1) {
+                break;
             }
+            let nap = if first_pass {
+                0.0005
+            } else {
+                (until - estimate).min(0.02)
+            };
+            std::thread::sleep(Duration::from_secs_f64(nap));
         }
         self.session.pause_and_wait();
         self.elapsed = self.session.stats().elapsed;
@@ -845,8 +839,8 @@ impl Live {
 
 /// Renders every one of `runs` (label, settings) for `opts.time` render seconds, as
 /// [`run_one`] does for one, but taking turns: all sessions are open at once, and the one with
-/// the least render time so far renders next, for [`SLICE_SECONDS`] or up to its next
-/// checkpoint, while the others are paused. So whatever else the machine is doing (a shared
+/// the least render time so far renders next, for a turn of [`slice_for`] its render time or
+/// up to its next checkpoint, while the others are paused. So whatever else the machine is doing (a shared
 /// machine's load comes and goes over seconds) falls on every integrator alike, and their
 /// times stay comparable; paused time is not render time, so the figures are unchanged by it.
 /// `progress` hears each checkpoint with its run's index.
@@ -902,10 +896,17 @@ pub fn run_all(
     };
     while let Some(i) = behind(&lives) {
         let live = &mut lives[i];
+        let slice = slice_for(live.elapsed);
         if live.curve.checkpoints.is_empty() {
             // The first checkpoint comes once every pixel has a sample: before that the image
             // has black bands, and its error says nothing about the integrator.
-            live.render_until(None, 0.5 * opts.time)?;
+            live.render_until(live.elapsed + slice, true)?;
+            if live.session.stats().spp < 1 {
+                if live.elapsed >= 0.5 * opts.time {
+                    return Err(live.too_slow(live.elapsed, opts.time));
+                }
+                continue;
+            }
             let t0 = Instant::now();
             let (first, image) = live.curve.checkpoint_paused(&live.session, reference)?;
             live.wall += t0.elapsed().as_secs_f64();
@@ -921,9 +922,9 @@ pub fn run_all(
             continue;
         }
         let due = live.schedule[live.next];
-        let slice_end = live.elapsed + SLICE_SECONDS;
+        let slice_end = live.elapsed + slice;
         let at_checkpoint = slice_end >= due;
-        live.render_until(Some(due.min(slice_end)), opts.time)?;
+        live.render_until(due.min(slice_end), false)?;
         if !at_checkpoint {
             continue;
         }

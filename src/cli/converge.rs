@@ -196,7 +196,7 @@ pub fn converge(a: &ConvergeArgs) -> Result<(), String> {
         .zip(settings.iter().cloned())
         .collect();
     println!(
-        "rendering them in turns of {} ms of render time each, so that other work on the machine falls on all alike …",
+        "rendering them in turns (a quarter of the render time so far, at most {} ms), so that other work on the machine falls on all alike …",
         (SLICE_SECONDS * 1e3).round()
     );
     let mut n = 0usize;

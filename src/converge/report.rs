@@ -575,9 +575,9 @@ pub fn report_markdown(
          regenerate it, which is how the claims below are checked). Each integrator renders each built-in scene \
          for the same {} s of render time on {} render thread{} at {}×{}, with {} checkpoints evenly spaced in log \
          time; every checkpoint scores the image against the scene's reference while the render is paused, so \
-         scoring costs no render time. The integrators of a scene render in turns of {} ms of render time (the \
-         one behind goes next), so that other work on the machine, which comes and goes over seconds, falls on \
-         all of them alike. Figures come from one run on a shared machine: expect some timing noise, and more \
+         scoring costs no render time. The integrators of a scene render in turns (the one behind goes next, for \
+         a quarter of its render time so far and at most {} ms), so that other work on the machine, which comes \
+         and goes, falls on all of them alike. Figures come from one run on a shared machine: expect some timing noise, and more \
          in the ratios of the jagged curves.\n",
         opts.time,
         opts.width,
