@@ -96,19 +96,13 @@ impl Material {
     }
 
     pub fn model(&self) -> MaterialModel {
-        let pure = |x: f32| x == 0.0 || x == 1.0;
         if self.transmission >= 1.0 {
-            return MaterialModel::Dielectric;
-        }
-        if self.transmission > 0.0 || !pure(self.metallic) {
-            return MaterialModel::Blend;
-        }
-        if self.metallic == 0.0 {
-            if self.roughness >= 1.0 {
-                MaterialModel::Lambertian
-            } else {
-                MaterialModel::Blend
-            }
+            MaterialModel::Dielectric
+        } else if self.transmission > 0.0 || (self.metallic > 0.0 && self.metallic < 1.0) {
+            MaterialModel::Blend
+        } else if self.metallic <= 0.0 {
+            // Whatever the roughness: a non-metal's specular layer is not modelled.
+            MaterialModel::Lambertian
         } else if self.roughness <= 0.0 {
             MaterialModel::Mirror
         } else {
@@ -127,7 +121,7 @@ impl Material {
     ///   as Lambertian, which conserves energy.
     ///
     /// Every weight is a probability, so the mixture conserves energy when its parts do.
-    #[inline]
+    #[inline(always)]
     pub fn bsdf(&self, uv: Vec2, textures: &[Texture]) -> Bsdf {
         let color = match self.base_color_texture {
             Some(t) => self.base_color * textures[t as usize].lookup(uv),
