@@ -14,6 +14,13 @@ use std::process::Command;
 use std::sync::Arc;
 use std::time::Duration;
 
+/// The tests that measure time take turns: run side by side on two cores, they would measure
+/// each other.
+fn timing_lock() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn temp_dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("bidirlab-converge-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
@@ -65,6 +72,7 @@ fn close(a: f64, b: f64, rel: f64) -> bool {
 /// statistical claim.
 #[test]
 fn converge_end_to_end_on_a_builtin_scene() {
+    let _turn = timing_lock();
     let dir = temp_dir("e2e");
     let d = dir.to_str().unwrap();
     let (ok, out, err) = bidirlab(&[
@@ -206,6 +214,7 @@ fn converge_end_to_end_on_a_builtin_scene() {
 /// renders one, says so, and scores against it.
 #[test]
 fn renders_its_own_reference_when_none_applies() {
+    let _turn = timing_lock();
     let dir = temp_dir("ownref");
     let d = dir.to_str().unwrap();
     let (ok, out, err) = bidirlab(&[
@@ -273,6 +282,7 @@ fn renders_its_own_reference_when_none_applies() {
 
 #[test]
 fn user_errors_are_messages_not_panics() {
+    let _turn = timing_lock();
     let dir = temp_dir("errors");
     let d = dir.to_str().unwrap();
     let cases: &[(&[&str], &str)] = &[
@@ -354,6 +364,7 @@ fn user_errors_are_messages_not_panics() {
 /// figures it records are the settled film's.
 #[test]
 fn checkpoints_pause_the_render() {
+    let _turn = timing_lock();
     let scene = Arc::new(builtin::open("cornell-box").unwrap());
     let reference = LayerImage::new(16, 16);
     let session = RenderSession::new(scene, RenderSettings::new("nee", 16, 16)).unwrap();
@@ -392,6 +403,7 @@ fn checkpoints_pause_the_render() {
 /// compared; the outputs must say so without a NaN anywhere.
 #[test]
 fn zero_error_runs_write_no_nan() {
+    let _turn = timing_lock();
     let mut b = SceneBuilder::new("dark");
     let m = b.add_material(Material::lambertian(Vec3::splat(0.5)));
     b.add_flat_triangle(
