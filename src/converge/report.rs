@@ -282,9 +282,14 @@ pub fn paragraph(res: &SceneResult) -> String {
         let _ = write!(
             p,
             "mis against nee: per sample, mis's error is {per_sample:.2} of nee's, and a sample costs it {cost:.2}× \
-             as much time (it evaluates both strategies' densities at every vertex and keeps four per-strategy \
-             layers beside the image), so at the end it is {} as efficient (relMSE × seconds {:.2e} against \
-             {:.2e}, the measure that does not depend on where the common relMSE falls). ",
+             as much time{}, so at the end it is {} as efficient (relMSE × seconds {:.2e} against {:.2e}, the \
+             measure that does not depend on where the common relMSE falls). ",
+            if cost > 1.05 {
+                " (it evaluates both strategies' densities at every vertex and keeps four per-strategy layers \
+                 beside the image)"
+            } else {
+                ""
+            },
             times(1.0 / (per_sample * cost)),
             m.rel_mse * m.elapsed,
             n.rel_mse * n.elapsed
@@ -379,10 +384,13 @@ fn slope_sentences(res: &SceneResult) -> String {
                              cores away now and then), which bends the curve in time only"
                         )
                     } else if fit.slope < -1.0 {
-                        "the first checkpoints, at one or two samples per pixel, carry more than the asymptotic \
-                         variance (and the Sobol sampler stratifies the first dimensions), so the early error \
-                         falls faster than 1/t"
-                            .to_string()
+                        format!(
+                            "the first passes take longer per sample than later ones (threads waking, caches \
+                             cold), which stretches the early times, and the Sobol sampler's stratification of \
+                             the first dimensions makes the error fall a little faster than 1/samples (its slope \
+                             against samples is {})",
+                            per_sample.map_or("—".to_string(), |v| format!("{v:.2}"))
+                        )
                     } else {
                         "its error is dominated by rare paths that few samples have found yet: until they are \
                          sampled often enough the error falls slower than 1/t (pre-asymptotic behaviour of a \
@@ -567,9 +575,9 @@ pub fn report_markdown(
          regenerate it, which is how the claims below are checked). Each integrator renders each built-in scene \
          for the same {} s of render time on {} render thread{} at {}×{}, with {} checkpoints evenly spaced in log \
          time; every checkpoint scores the image against the scene's reference while the render is paused, so \
-         scoring costs no render time. The integrators of a scene render in turns of {} ms of render time (the \
-         one behind goes next), so that other work on the machine, which comes and goes over seconds, falls on \
-         all of them alike. Figures come from one run on a shared machine: expect some timing noise, and more \
+         scoring costs no render time. The integrators of a scene render in turns (the one behind goes next, for \
+         a quarter of its render time so far and at most {} ms), so that other work on the machine, which comes \
+         and goes, falls on all of them alike. Figures come from one run on a shared machine: expect some timing noise, and more \
          in the ratios of the jagged curves.\n",
         opts.time,
         opts.width,
