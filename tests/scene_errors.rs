@@ -262,3 +262,38 @@ fn absurd_accessor_counts() {
     let p = write_json("overrun.gltf", &v);
     expect_error(&p, &["accessor"]);
 }
+
+/// `SCENES.md`: the first camera node's camera, "or the one named by the user".
+#[test]
+fn camera_by_name() {
+    let mut v = cornell_json();
+    let mut second = v["nodes"][8].clone();
+    second["name"] = json!("high");
+    second["translation"] = json!([0.0, 0.5, 3.9]);
+    let n = v["nodes"].as_array().unwrap().len();
+    v["nodes"].as_array_mut().unwrap().push(second);
+    v["scenes"][0]["nodes"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!(n));
+    let p = write_json("two-cameras.gltf", &v);
+    let first = load(&p).unwrap();
+    assert_eq!(first.camera.position.y, 0.0);
+    assert!(first.ignored.iter().any(|i| i.contains("camera node")));
+    let options = bidirlab::scene::LoadOptions {
+        camera: Some("high".into()),
+    };
+    let high = bidirlab::scene::load_with(&p, &options).unwrap();
+    assert_eq!(high.camera.position.y, 0.5);
+    let missing = bidirlab::scene::LoadOptions {
+        camera: Some("low".into()),
+    };
+    let e = match bidirlab::scene::load_with(&p, &missing) {
+        Ok(_) => panic!("a missing camera name was accepted"),
+        Err(e) => e.to_string(),
+    };
+    assert!(
+        e.contains("'low'") && e.contains("high") && e.contains("two-cameras.gltf"),
+        "{e}"
+    );
+}

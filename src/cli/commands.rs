@@ -62,7 +62,10 @@ pub fn render(
             ))
         }
     }
-    let scene = Arc::new(builtin::open(scene_name).map_err(|e| e.to_string())?);
+    let options = bidirlab::scene::LoadOptions {
+        camera: args.camera.clone(),
+    };
+    let scene = Arc::new(builtin::open_with(scene_name, &options).map_err(|e| e.to_string())?);
     let mut settings = settings_from(args, &scene)?;
     if let Some(t) = time {
         if !(t > 0.0 && t.is_finite()) {

@@ -37,6 +37,9 @@ pub struct RenderArgs {
     /// Render threads (default: one per core)
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
+    /// The scene's camera to use, by node or camera name (default: the first)
+    #[arg(long)]
+    pub camera: Option<String>,
     /// Integrator parameter KEY=VALUE (repeatable)
     #[arg(long = "param", short = 'p', value_name = "KEY=VALUE")]
     pub params: Vec<String>,
@@ -113,6 +116,7 @@ pub fn run() -> i32 {
                 width: None,
                 height: None,
                 max_depth: None,
+                camera: None,
                 seed: 0,
                 threads: 0,
                 params: vec![],

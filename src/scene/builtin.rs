@@ -1,7 +1,7 @@
 //! Scenes shipped inside the binary, addressable by name wherever a scene path is accepted.
 //! Their sources live in `assets/` (copied from the shared reference set; see assets/README.md).
 
-use super::{load, load_from_slice, Scene, SceneError};
+use super::{load_from_slice_with, load_with, LoadOptions, Scene, SceneError};
 use std::path::Path;
 
 pub struct BuiltinScene {
@@ -33,8 +33,13 @@ pub fn names() -> Vec<&'static str> {
 
 /// Opens a built-in scene by name, else a file by path.
 pub fn open(name_or_path: &str) -> Result<Scene, SceneError> {
+    open_with(name_or_path, &LoadOptions::default())
+}
+
+/// [`open`] with load options (e.g. a camera by name).
+pub fn open_with(name_or_path: &str, options: &LoadOptions) -> Result<Scene, SceneError> {
     if let Some(s) = BUILTIN_SCENES.iter().find(|s| s.name == name_or_path) {
-        return load_from_slice(s.name, s.bytes);
+        return load_from_slice_with(s.name, s.bytes, options);
     }
     let path = Path::new(name_or_path);
     if !path.exists() {
@@ -46,5 +51,5 @@ pub fn open(name_or_path: &str) -> Result<Scene, SceneError> {
             ),
         });
     }
-    load(path)
+    load_with(path, options)
 }

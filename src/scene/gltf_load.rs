@@ -19,8 +19,21 @@ const SUPPORTED_EXTENSIONS: [&str; 4] = [
     "KHR_lights_punctual",
 ];
 
+/// Choices a user can make about how a file is read.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LoadOptions {
+    /// The camera to use, by node or camera name (`SCENES.md`: the first camera node, "or the
+    /// one named by the user").
+    pub camera: Option<String>,
+}
+
 /// Loads a scene file from disk.
 pub fn load(path: &Path) -> Result<Scene, SceneError> {
+    load_with(path, &LoadOptions::default())
+}
+
+/// Loads a scene file from disk with `options`.
+pub fn load_with(path: &Path, options: &LoadOptions) -> Result<Scene, SceneError> {
     let fail = |message: String| SceneError {
         file: path.to_path_buf(),
         message,
@@ -31,13 +44,22 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "scene".into());
-    guarded(path, || import(&name, &bytes, Some(&base)))
+    guarded(path, || import(&name, &bytes, Some(&base), options))
 }
 
 /// Loads a self-contained scene (data-URI buffers or a `.glb`) from memory; `name` stands for
 /// the file in error messages.
 pub fn load_from_slice(name: &str, bytes: &[u8]) -> Result<Scene, SceneError> {
-    guarded(Path::new(name), || import(name, bytes, None))
+    load_from_slice_with(name, bytes, &LoadOptions::default())
+}
+
+/// [`load_from_slice`] with `options`.
+pub fn load_from_slice_with(
+    name: &str,
+    bytes: &[u8],
+    options: &LoadOptions,
+) -> Result<Scene, SceneError> {
+    guarded(Path::new(name), || import(name, bytes, None, options))
 }
 
 fn guarded(path: &Path, f: impl FnOnce() -> Result<Scene, String>) -> Result<Scene, SceneError> {
@@ -103,7 +125,12 @@ fn describe(e: gltf::Error) -> String {
     }
 }
 
-fn import(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Scene, String> {
+fn import(
+    name: &str,
+    bytes: &[u8],
+    base: Option<&Path>,
+    options: &LoadOptions,
+) -> Result<Scene, String> {
     let gltf::Gltf { document, blob } = gltf::Gltf::from_slice(bytes).map_err(describe)?;
     // Name a missing external file before the gltf crate reports a bare I/O error.
     let external = |uri: &str, what: &str| -> Result<(), String> {
@@ -323,6 +350,7 @@ fn import(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Scene, String
     let mut visited = vec![false; document.nodes().len()];
     let mut camera = None;
     let mut cameras_seen = 0;
+    let mut camera_names: Vec<String> = Vec::new();
     while let Some((node, parent, depth)) = stack.pop() {
         if std::mem::replace(&mut visited[node.index()], true) {
             return Err(format!(
@@ -364,8 +392,14 @@ fn import(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Scene, String
         }
         if let Some(cam) = node.camera() {
             cameras_seen += 1;
+            let names = [node.name(), cam.name()];
+            let wanted = match &options.camera {
+                Some(want) => names.contains(&Some(want.as_str())),
+                None => true,
+            };
+            camera_names.extend(names.iter().flatten().map(|n| n.to_string()));
             match cam.projection() {
-                gltf::camera::Projection::Perspective(p) if camera.is_none() => {
+                gltf::camera::Projection::Perspective(p) if camera.is_none() && wanted => {
                     let yfov = p.yfov();
                     if !(yfov > 0.0 && yfov < std::f32::consts::PI) {
                         return Err(format!(
@@ -415,9 +449,20 @@ fn import(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Scene, String
         }
         stack[first_child..].reverse();
     }
+    if let (Some(want), None) = (&options.camera, &camera) {
+        camera_names.dedup();
+        return Err(format!(
+            "no perspective camera named '{want}' (cameras: {})",
+            if camera_names.is_empty() {
+                "none".to_string()
+            } else {
+                camera_names.join(", ")
+            }
+        ));
+    }
     if cameras_seen > 1 {
         ignored.insert(format!(
-            "{} camera node(s) after the first",
+            "{} camera node(s) besides the one used",
             cameras_seen - 1
         ));
     }
@@ -619,7 +664,7 @@ fn add_primitive(
     }
     let triangles: Vec<[u32; 3]> = match mode {
         Mode::Triangles => {
-            if indices.len() % 3 != 0 {
+            if !indices.len().is_multiple_of(3) {
                 ignored.insert(format!(
                     "{} trailing index(es) of a TRIANGLES primitive (not a multiple of 3)",
                     indices.len() % 3

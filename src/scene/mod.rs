@@ -7,7 +7,7 @@ mod gltf_load;
 mod material;
 mod texture;
 
-pub use gltf_load::{load, load_from_slice};
+pub use gltf_load::{load, load_from_slice, load_from_slice_with, load_with, LoadOptions};
 pub use material::{Material, MaterialModel};
 pub use texture::{Texture, WrapMode};
 
