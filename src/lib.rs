@@ -20,5 +20,8 @@ pub mod sampler;
 pub mod scene;
 pub mod session;
 
+#[cfg(feature = "viewer")]
+pub mod app;
+
 /// Linear RGB radiance (or throughput, or reflectance): one f32 per channel.
 pub type Color = glam::Vec3;

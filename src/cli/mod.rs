@@ -1,4 +1,3 @@
-use bidirlab::scene::builtin;
 use clap::{Parser, Subcommand};
 
 mod commands;
@@ -38,6 +37,9 @@ pub struct RenderArgs {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Open the interactive viewer (the default when no command is given)
+    #[cfg(feature = "viewer")]
+    View(ViewArgs),
     /// Render a scene to an EXR (linear) or PNG (display) file
     Render {
         /// A built-in scene name or a .gltf/.glb file
@@ -75,26 +77,83 @@ enum Command {
     },
 }
 
+/// Options of `view`.
+#[cfg(feature = "viewer")]
+#[derive(clap::Args, Clone, Debug, Default)]
+pub struct ViewArgs {
+    /// A built-in scene name or a .gltf/.glb file (default: the last one opened, else cornell-box)
+    scene: Option<String>,
+    /// Integrator to start with
+    #[arg(long, short = 'i')]
+    integrator: Option<String>,
+    /// Framebuffer size WIDTHxHEIGHT (default: the scene's)
+    #[arg(long, value_parser = parse_size)]
+    size: Option<(u32, u32)>,
+    /// Window size WIDTHxHEIGHT in points
+    #[arg(long, value_parser = parse_size)]
+    window: Option<(u32, u32)>,
+    /// Print a statistics line every second (also: BIDIRLAB_PRINT_STATS=1)
+    #[arg(long)]
+    print_stats: bool,
+    /// Close the window after this many seconds
+    #[arg(long)]
+    exit_after: Option<f64>,
+    /// Run the display benchmark and write its figures (JSON) to this file
+    #[arg(long, value_name = "FILE")]
+    bench: Option<std::path::PathBuf>,
+    /// Start from default settings and do not save them
+    #[arg(long)]
+    fresh: bool,
+    /// Folder for the saved settings (default: the platform's config folder)
+    #[arg(long, value_name = "DIR")]
+    settings_dir: Option<std::path::PathBuf>,
+}
+
+#[cfg(feature = "viewer")]
+fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s
+        .split_once(['x', 'X', '×'])
+        .ok_or_else(|| format!("{s}: expected WIDTHxHEIGHT"))?;
+    let n = |v: &str| {
+        v.trim()
+            .parse::<u32>()
+            .ok()
+            .filter(|&v| (1..=16384).contains(&v))
+    };
+    match (n(w), n(h)) {
+        (Some(w), Some(h)) => Ok((w, h)),
+        _ => Err(format!("{s}: expected WIDTHxHEIGHT, each 1..16384")),
+    }
+}
+
+#[cfg(feature = "viewer")]
+fn view(a: ViewArgs) -> Result<(), String> {
+    let print_env = std::env::var("BIDIRLAB_PRINT_STATS").is_ok_and(|v| !v.is_empty() && v != "0");
+    bidirlab::app::run(bidirlab::app::ViewerOptions {
+        scene: a.scene,
+        integrator: a.integrator,
+        size: a.size,
+        print_stats: a.print_stats || print_env,
+        exit_after: a.exit_after,
+        bench: a.bench,
+        window: a.window.map(|(w, h)| (w as f32, h as f32)),
+        fresh: a.fresh,
+        settings_dir: a.settings_dir,
+    })
+}
+
 pub fn run() -> i32 {
     let cli = Cli::parse();
     let result = match cli.command {
-        None => commands::render(
-            builtin::DEFAULT_SCENE,
-            &RenderArgs {
-                integrator: "mis".into(),
-                width: None,
-                height: None,
-                max_depth: None,
-                seed: 0,
-                threads: 0,
-                params: vec![],
-            },
-            Some(64),
-            None,
-            std::path::Path::new("cornell.png"),
-            0.0,
-            false,
-        ),
+        #[cfg(feature = "viewer")]
+        None => view(ViewArgs::default()),
+        #[cfg(not(feature = "viewer"))]
+        None => Err(format!(
+            "this build has no viewer (built without the `viewer` feature); try `bidirlab render {} -o out.png` or `bidirlab --help`",
+            bidirlab::scene::builtin::DEFAULT_SCENE
+        )),
+        #[cfg(feature = "viewer")]
+        Some(Command::View(a)) => view(a),
         Some(Command::Render {
             scene,
             args,

@@ -1,0 +1,100 @@
+// The image display: linear float pixels in, display colours out. One opaque full-view
+// triangle; every fragment finds its image pixel from the view transform, so zoom and pan cost
+// nothing but uniforms. `display.rs` mirrors `tonemap` on the CPU for exported screenshots;
+// change both together (a test compares them).
+
+struct Params {
+    // Screen pixel of the image's top-left corner, and screen pixels per image pixel.
+    origin: vec2<f32>,
+    texel: f32,
+    // 2^exposure.
+    scale: f32,
+    // The image's size in pixels (a preview texture may be smaller: it is stretched over it).
+    image_size: vec2<f32>,
+    // Image x where side B starts in the split view.
+    divider: f32,
+    // bit 0: sRGB curve; bit 1: false colour; bits 2-3: 0 single, 1 split, 2 difference;
+    // bit 4: the target encodes sRGB itself.
+    flags: u32,
+    background: vec4<f32>,
+};
+
+@group(0) @binding(0) var<uniform> u: Params;
+@group(0) @binding(1) var tex_a: texture_2d<f32>;
+@group(0) @binding(2) var tex_b: texture_2d<f32>;
+
+@vertex
+fn vs(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
+    // A triangle that covers the viewport (the callback's rect).
+    let x = f32((i << 1u) & 2u) * 2.0 - 1.0;
+    let y = f32(i & 2u) * 2.0 - 1.0;
+    return vec4<f32>(x, y, 0.0, 1.0);
+}
+
+fn fetch(t: texture_2d<f32>, p: vec2<f32>) -> vec3<f32> {
+    let d = vec2<i32>(textureDimensions(t));
+    let c = vec2<i32>(floor(p * vec2<f32>(d) / u.image_size));
+    return textureLoad(t, clamp(c, vec2<i32>(0), d - vec2<i32>(1)), 0).rgb;
+}
+
+fn luminance(c: vec3<f32>) -> f32 {
+    return dot(c, vec3<f32>(0.2126, 0.7152, 0.0722));
+}
+
+fn srgb(v: vec3<f32>) -> vec3<f32> {
+    let lo = v * 12.92;
+    let hi = 1.055 * pow(v, vec3<f32>(1.0 / 2.4)) - 0.055;
+    return select(hi, lo, v <= vec3<f32>(0.0031308));
+}
+
+fn srgb_to_linear(v: vec3<f32>) -> vec3<f32> {
+    let lo = v / 12.92;
+    let hi = pow((v + 0.055) / 1.055, vec3<f32>(2.4));
+    return select(hi, lo, v <= vec3<f32>(0.04045));
+}
+
+// Polynomial fit of the Turbo colour map (Mikhailov 2019), t in [0, 1].
+fn turbo(t: f32) -> vec3<f32> {
+    let x = clamp(t, 0.0, 1.0);
+    let v4 = vec4<f32>(1.0, x, x * x, x * x * x);
+    let v2 = v4.zw * v4.z;
+    return clamp(vec3<f32>(
+        dot(v4, vec4<f32>(0.13572138, 4.61539260, -42.66032258, 132.13108234)) + dot(v2, vec2<f32>(-152.94239396, 59.28637943)),
+        dot(v4, vec4<f32>(0.09140261, 2.19418839, 4.84296658, -14.18503333)) + dot(v2, vec2<f32>(4.27729857, 2.82956604)),
+        dot(v4, vec4<f32>(0.10667330, 12.64194608, -60.58204836, 110.36276771)) + dot(v2, vec2<f32>(-89.90310912, 27.34824973)),
+    ), vec3<f32>(0.0), vec3<f32>(1.0));
+}
+
+// Linear radiance to an encoded display colour in [0, 1].
+fn tonemap(c: vec3<f32>) -> vec3<f32> {
+    let v = max(c * u.scale, vec3<f32>(0.0));
+    if (u.flags & 2u) != 0u {
+        // log2 luminance from −10 to +2 stops around white.
+        return turbo((log2(max(luminance(v), 1e-12)) + 10.0) / 12.0);
+    }
+    let v1 = clamp(v, vec3<f32>(0.0), vec3<f32>(1.0));
+    return select(v1, srgb(v1), (u.flags & 1u) != 0u);
+}
+
+@fragment
+fn fs(@builtin(position) pos: vec4<f32>) -> @location(0) vec4<f32> {
+    let p = (pos.xy - u.origin) / u.texel;
+    var out = u.background.rgb;
+    if p.x >= 0.0 && p.y >= 0.0 && p.x < u.image_size.x && p.y < u.image_size.y {
+        let mode = (u.flags >> 2u) & 3u;
+        let a = fetch(tex_a, p);
+        if mode == 2u {
+            let s = (luminance(a) - luminance(fetch(tex_b, p))) * u.scale;
+            let d = clamp(vec3<f32>(max(s, 0.0), 0.0, max(-s, 0.0)), vec3<f32>(0.0), vec3<f32>(1.0));
+            out = srgb(d);
+        } else if mode == 1u && p.x >= u.divider {
+            out = tonemap(fetch(tex_b, p));
+        } else {
+            out = tonemap(a);
+        }
+    }
+    if (u.flags & 16u) != 0u {
+        out = srgb_to_linear(out);
+    }
+    return vec4<f32>(out, 1.0);
+}

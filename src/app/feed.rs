@@ -1,0 +1,460 @@
+//! The snapshot feed: a thread that copies the films' means into display images and posts the
+//! newest, so the UI thread never waits for a film band a render thread holds. While the camera
+//! moves it watches the low-resolution preview and posts its first pass at once; when a full
+//! render restarts it fills the bands that have no pass yet from the preview, so the picture
+//! refines in place instead of going black. It also takes the error checkpoints against the
+//! reference (comparison against a 1024² reference costs milliseconds: not for the UI thread).
+
+use super::display::GpuImage;
+use super::record::{Checkpoint, LOG_SPACING, MIN_SPACING};
+use crate::film::{Film, LayerImage};
+use crate::metrics;
+use std::collections::HashMap;
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// A film and the run it belongs to.
+#[derive(Clone)]
+pub struct Source {
+    pub film: Arc<Film>,
+    pub run: u64,
+    /// For the error plot: "mis max_depth=8".
+    pub label: String,
+    /// Seconds rendered and spp, as the UI last read them (for checkpoints).
+    pub clock: (f64, u64),
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum Layers {
+    One(usize),
+    /// Tiles in a grid, each with its label.
+    Grid(Vec<(usize, String)>),
+}
+
+#[derive(Clone)]
+pub struct Job {
+    /// The full-resolution render; `None` while the camera moves (its film shows the old view).
+    pub main: Option<Source>,
+    /// The low-resolution preview of the view being moved to.
+    pub preview: Option<Source>,
+    /// Comparison side B.
+    pub b: Option<Source>,
+    pub layers: Layers,
+    /// Something renders: keep taking snapshots.
+    pub active: bool,
+    /// Checkpoints are taken for runs whose image matches this reference's size.
+    pub reference: Option<Arc<LayerImage>>,
+    /// Full-resolution size of one layer: a preview is shown stretched to it, so zoom and pan
+    /// do not jump when the full render takes over.
+    pub size: (u32, u32),
+}
+
+impl Job {
+    fn same_shape(&self, o: &Job) -> bool {
+        let run = |s: &Option<Source>| s.as_ref().map(|s| s.run);
+        run(&self.main) == run(&o.main)
+            && run(&self.preview) == run(&o.preview)
+            && run(&self.b) == run(&o.b)
+            && self.layers == o.layers
+            && self.active == o.active
+            && self.reference.as_ref().map(Arc::as_ptr) == o.reference.as_ref().map(Arc::as_ptr)
+            && self.size == o.size
+    }
+}
+
+/// Tile layout of a grid frame, in full-resolution pixels.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Tiles {
+    pub cols: u32,
+    pub tile: (u32, u32),
+    pub labels: Vec<String>,
+}
+
+/// One display image (and B's, when comparing) with what the inspector needs.
+#[derive(Clone, Debug)]
+pub struct Frame {
+    pub a: Arc<GpuImage>,
+    pub b: Option<Arc<GpuImage>>,
+    /// Full-resolution size the images are shown at (a preview is stretched over it).
+    pub size: (u32, u32),
+    pub tiles: Option<Tiles>,
+    /// Some of the picture still comes from the preview.
+    pub preview: bool,
+    /// Run ids of A (main, or the preview while moving) and B.
+    pub run: u64,
+    pub run_b: Option<u64>,
+    pub spp: u64,
+    pub spp_b: u64,
+    pub made: Instant,
+}
+
+struct Shared {
+    job: Option<Job>,
+    job_changed: bool,
+    frame: Option<Arc<Frame>>,
+    checkpoints: Vec<(u64, String, Checkpoint)>,
+    quit: bool,
+    repaint: Option<Box<dyn Fn() + Send>>,
+}
+
+pub struct Feed {
+    shared: Arc<(Mutex<Shared>, Condvar)>,
+    thread: Option<JoinHandle<()>>,
+}
+
+fn lock(m: &Mutex<Shared>) -> MutexGuard<'_, Shared> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+impl Feed {
+    /// `repaint` is called whenever a new frame is ready (egui's `request_repaint`).
+    pub fn start(repaint: Box<dyn Fn() + Send>) -> Result<Self, String> {
+        let shared = Arc::new((
+            Mutex::new(Shared {
+                job: None,
+                job_changed: false,
+                frame: None,
+                checkpoints: Vec::new(),
+                quit: false,
+                repaint: Some(repaint),
+            }),
+            Condvar::new(),
+        ));
+        let s2 = shared.clone();
+        let thread = std::thread::Builder::new()
+            .name("bidirlab-feed".into())
+            .spawn(move || worker(s2))
+            .map_err(|e| format!("cannot start the display feed: {e}"))?;
+        Ok(Feed {
+            shared,
+            thread: Some(thread),
+        })
+    }
+
+    /// Hands over what to show; wakes the thread only when that changed in shape (a clock
+    /// update alone does not).
+    pub fn set_job(&self, job: Job) {
+        let (m, cv) = &*self.shared;
+        let mut s = lock(m);
+        let changed = s.job.as_ref().is_none_or(|old| !old.same_shape(&job));
+        s.job = Some(job);
+        if changed {
+            s.job_changed = true;
+            cv.notify_one();
+        }
+    }
+
+    pub fn latest(&self) -> Option<Arc<Frame>> {
+        lock(&self.shared.0).frame.clone()
+    }
+
+    pub fn take_checkpoints(&self) -> Vec<(u64, String, Checkpoint)> {
+        std::mem::take(&mut lock(&self.shared.0).checkpoints)
+    }
+}
+
+impl Drop for Feed {
+    fn drop(&mut self) {
+        lock(&self.shared.0).quit = true;
+        self.shared.1.notify_one();
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// Pass counts per band, read before a snapshot so that a band counted as done surely is.
+fn band_passes(film: &Film) -> Vec<u64> {
+    (0..film.band_count())
+        .map(|i| film.lock_band(i).passes)
+        .collect()
+}
+
+/// Layer `layer` of `film`; bands with no pass yet come from `preview` (stretched) when given.
+fn layer_image(
+    film: &Film,
+    passes: &[u64],
+    layer: usize,
+    preview: Option<&LayerImage>,
+) -> LayerImage {
+    let mut img = film.snapshot(layer);
+    if let Some(p) = preview {
+        let (w, h) = (film.width, film.height);
+        for (b, &n) in passes.iter().enumerate() {
+            if n > 0 {
+                continue;
+            }
+            let y0 = b as u32 * crate::film::BAND_ROWS;
+            for y in y0..(y0 + crate::film::BAND_ROWS).min(h) {
+                let py = ((y as u64 * p.height as u64) / h as u64) as u32;
+                for x in 0..w {
+                    let px = ((x as u64 * p.width as u64) / w as u64) as u32;
+                    img.pixels[(y * w + x) as usize] = p.get(px, py);
+                }
+            }
+        }
+    }
+    img
+}
+
+/// Packs layer images into one RGBA float image: a row of `cols` tiles per grid row.
+fn pack(images: &[LayerImage], cols: u32, seq: u64) -> GpuImage {
+    let (tw, th) = (images[0].width, images[0].height);
+    let rows = (images.len() as u32).div_ceil(cols);
+    let (w, h) = (tw * cols.min(images.len() as u32), th * rows);
+    let mut pixels = vec![[0.0f32; 4]; (w * h) as usize];
+    for (i, img) in images.iter().enumerate() {
+        let (ox, oy) = ((i as u32 % cols) * tw, (i as u32 / cols) * th);
+        for y in 0..th {
+            let dst = ((oy + y) * w + ox) as usize;
+            for (d, c) in pixels[dst..dst + tw as usize]
+                .iter_mut()
+                .zip(&img.pixels[(y * tw) as usize..((y + 1) * tw) as usize])
+            {
+                *d = [c.x, c.y, c.z, 1.0];
+            }
+        }
+    }
+    GpuImage {
+        seq,
+        width: w,
+        height: h,
+        pixels,
+    }
+}
+
+struct Worker {
+    seq: u64,
+    /// The preview's last images, per layer index, and the run they are of.
+    preview_cache: Option<(u64, HashMap<usize, LayerImage>)>,
+    preview_passes: (u64, u64),
+    last_checkpoint: HashMap<u64, f64>,
+    /// Checkpoints not yet handed to the UI.
+    pending: Vec<(u64, String, Checkpoint)>,
+}
+
+fn grid_cols(n: usize) -> u32 {
+    (n as f64).sqrt().ceil().max(1.0) as u32
+}
+
+impl Worker {
+    fn layer_list(layers: &Layers) -> Vec<usize> {
+        match layers {
+            Layers::One(l) => vec![*l],
+            Layers::Grid(g) => g.iter().map(|(l, _)| *l).collect(),
+        }
+    }
+
+    /// Makes a frame from the job, or `None` if there is nothing new to show.
+    fn frame(&mut self, job: &Job) -> Option<Frame> {
+        let layers = Self::layer_list(&job.layers);
+        let cols = grid_cols(layers.len());
+        let tiles = |w: u32, h: u32| match &job.layers {
+            Layers::One(_) => None,
+            Layers::Grid(g) => Some(Tiles {
+                cols,
+                tile: (w, h),
+                labels: g.iter().map(|(_, n)| n.clone()).collect(),
+            }),
+        };
+        // Keep the preview's newest pass: the moving view, and the filler for a restart.
+        if let Some(p) = &job.preview {
+            let spp = p.film.min_passes();
+            let fresh = self
+                .preview_cache
+                .as_ref()
+                .is_none_or(|(run, _)| *run != p.run);
+            if spp >= 1 && (fresh || self.preview_passes != (p.run, spp)) {
+                let passes = band_passes(&p.film);
+                let imgs = layers
+                    .iter()
+                    .map(|&l| (l, layer_image(&p.film, &passes, l, None)))
+                    .collect();
+                self.preview_cache = Some((p.run, imgs));
+                self.preview_passes = (p.run, spp);
+                if job.main.is_none() {
+                    return self.preview_frame(job, &layers, cols, tiles);
+                }
+            }
+        }
+        let main = job.main.as_ref()?;
+        let passes = band_passes(&main.film);
+        let spp = passes.iter().copied().min().unwrap_or(0);
+        let cache = self.preview_cache.take();
+        let filler = cache.as_ref().map(|(_, m)| m).filter(|_| spp == 0);
+        let imgs: Vec<LayerImage> = layers
+            .iter()
+            .map(|&l| layer_image(&main.film, &passes, l, filler.and_then(|m| m.get(&l))))
+            .collect();
+        self.seq += 1;
+        let a = Arc::new(pack(&imgs, cols, self.seq));
+        let (b, run_b, spp_b) = match &job.b {
+            Some(bs) => {
+                let bp = band_passes(&bs.film);
+                let img = layer_image(&bs.film, &bp, layers[0], None);
+                self.seq += 1;
+                (
+                    Some(Arc::new(pack(&[img], 1, self.seq))),
+                    Some(bs.run),
+                    bp.iter().copied().min().unwrap_or(0),
+                )
+            }
+            None => (None, None, 0),
+        };
+        let preview = filler.is_some();
+        self.preview_cache = cache;
+        self.checkpoints(job, &layers, &imgs);
+        let (w, h) = (main.film.width, main.film.height);
+        Some(Frame {
+            a,
+            b,
+            size: full_size_of(layers.len(), cols, w, h),
+            tiles: tiles(w, h),
+            preview,
+            run: main.run,
+            run_b,
+            spp,
+            spp_b,
+            made: Instant::now(),
+        })
+    }
+
+    fn preview_frame(
+        &mut self,
+        job: &Job,
+        layers: &[usize],
+        cols: u32,
+        tiles: impl Fn(u32, u32) -> Option<Tiles>,
+    ) -> Option<Frame> {
+        let p = job.preview.as_ref()?;
+        let (_, cache) = self.preview_cache.as_ref()?;
+        let imgs: Vec<LayerImage> = layers
+            .iter()
+            .filter_map(|l| cache.get(l).cloned())
+            .collect();
+        if imgs.len() != layers.len() {
+            return None;
+        }
+        self.seq += 1;
+        let a = Arc::new(pack(&imgs, cols, self.seq));
+        let (w, h) = job.size;
+        let full = full_size_of(layers.len(), cols, w, h);
+        Some(Frame {
+            b: None,
+            size: full,
+            tiles: tiles(
+                full.0 / cols.min(layers.len() as u32),
+                full.1 / (layers.len() as u32).div_ceil(cols),
+            ),
+            preview: true,
+            run: p.run,
+            run_b: None,
+            spp: self.preview_passes.1,
+            spp_b: 0,
+            made: Instant::now(),
+            a,
+        })
+    }
+
+    /// Error against the reference, log-spaced in time, for A and B.
+    fn checkpoints(&mut self, job: &Job, layers: &[usize], imgs: &[LayerImage]) {
+        let Some(reference) = &job.reference else {
+            return;
+        };
+        for src in [job.main.as_ref(), job.b.as_ref()].into_iter().flatten() {
+            let (elapsed, spp) = src.clock;
+            if spp == 0 || src.film.width != reference.width || src.film.height != reference.height
+            {
+                continue;
+            }
+            let due = self
+                .last_checkpoint
+                .get(&src.run)
+                .is_none_or(|&t| elapsed >= (t * LOG_SPACING).max(t + MIN_SPACING));
+            if !due {
+                continue;
+            }
+            let owned;
+            let image = if job.main.as_ref().is_some_and(|m| m.run == src.run)
+                && layers.first() == Some(&0)
+            {
+                &imgs[0]
+            } else {
+                owned = src.film.snapshot(0);
+                &owned
+            };
+            if let Ok(m) = metrics::compare(image, reference) {
+                self.last_checkpoint.insert(src.run, elapsed);
+                self.pending.push((
+                    src.run,
+                    src.label.clone(),
+                    Checkpoint {
+                        elapsed,
+                        spp,
+                        metrics: m,
+                    },
+                ));
+            }
+        }
+    }
+}
+
+fn full_size_of(n: usize, cols: u32, w: u32, h: u32) -> (u32, u32) {
+    let n = n as u32;
+    (w * cols.min(n), h * n.div_ceil(cols))
+}
+
+fn worker(shared: Arc<(Mutex<Shared>, Condvar)>) {
+    let (m, cv) = &*shared;
+    let mut w = Worker {
+        seq: 0,
+        preview_cache: None,
+        preview_passes: (0, 0),
+        last_checkpoint: HashMap::new(),
+        pending: Vec::new(),
+    };
+    let mut wait = Duration::from_millis(30);
+    loop {
+        let job = {
+            let mut s = lock(m);
+            if !s.job_changed && !s.quit {
+                s = cv
+                    .wait_timeout(s, wait)
+                    .map(|(g, _)| g)
+                    .unwrap_or_else(|e| e.into_inner().0);
+            }
+            if s.quit {
+                return;
+            }
+            let changed = s.job_changed;
+            s.job_changed = false;
+            match &s.job {
+                Some(j) if j.active || changed => j.clone(),
+                _ => {
+                    wait = Duration::from_millis(100);
+                    continue;
+                }
+            }
+        };
+        let t0 = Instant::now();
+        let frame = w.frame(&job);
+        let cost = t0.elapsed();
+        // While moving, look for the preview's pass every few milliseconds (the first
+        // updated image is the latency that matters); otherwise snapshot at a rate that
+        // keeps the feed's share of a core small.
+        wait = if job.main.is_none() {
+            Duration::from_millis(2)
+        } else {
+            (cost * 3).clamp(Duration::from_millis(30), Duration::from_millis(250))
+        };
+        let mut s = lock(m);
+        s.checkpoints.append(&mut w.pending);
+        if let Some(f) = frame {
+            s.frame = Some(Arc::new(f));
+            if let Some(r) = &s.repaint {
+                r();
+            }
+        }
+    }
+}
