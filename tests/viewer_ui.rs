@@ -1,0 +1,265 @@
+//! UI tests of the viewer: egui_kittest drives the real panels of the real app (rendered through
+//! wgpu, Mesa's lavapipe in CI) and the tests check the render session and the files that result.
+//! Render threads run for real, so waits are by wall clock with generous limits.
+#![cfg(feature = "viewer")]
+
+use bidirlab::app::eframe::egui;
+use bidirlab::app::{ViewerApp, ViewerOptions};
+use egui_kittest::kittest::Queryable;
+use egui_kittest::Harness;
+use std::time::{Duration, Instant};
+
+fn harness() -> Harness<'static, ViewerApp> {
+    Harness::builder()
+        .with_size(egui::vec2(1200.0, 860.0))
+        .wgpu()
+        .build_eframe(|cc| {
+            ViewerApp::new(
+                cc,
+                ViewerOptions {
+                    fresh: true,
+                    ..Default::default()
+                },
+            )
+            .expect("the viewer starts on the built-in scene")
+        })
+}
+
+/// Steps frames (in real time: the renderer's rest timer and the render threads need it) until
+/// `done` holds.
+fn wait_for(
+    h: &mut Harness<'static, ViewerApp>,
+    what: &str,
+    mut done: impl FnMut(&ViewerApp) -> bool,
+) {
+    let t0 = Instant::now();
+    while !done(h.state()) {
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "timed out waiting for {what}"
+        );
+        h.step();
+        std::thread::sleep(Duration::from_millis(15));
+    }
+    h.step();
+}
+
+/// Clicks the one widget labelled `label` and runs the frames that show the result (a panel
+/// opened by a click shows its contents one frame later).
+fn click(h: &mut Harness<'static, ViewerApp>, label: &str) {
+    h.get_by_label(label).click();
+    h.run_steps(2);
+}
+
+fn param<'a>(app: &'a ViewerApp, key: &str) -> Option<&'a str> {
+    let s = app.renderer.main().settings();
+    s.params
+        .iter()
+        .find(|(k, _)| k == key)
+        .map(|(_, v)| v.as_str())
+}
+
+#[test]
+fn switching_integrator_and_moving_a_parameter_restart_the_session() {
+    let mut h = harness();
+    wait_for(&mut h, "a first frame", |a| a.frame.is_some());
+    assert_eq!(h.state().renderer.main().settings().integrator, "mis");
+
+    // A click that changes nothing in the picture never restarts the render.
+    let run = h.state().renderer.main_run();
+    click(&mut h, "Camera");
+    std::thread::sleep(Duration::from_millis(300));
+    h.run_steps(3);
+    assert_eq!(
+        h.state().renderer.main_run(),
+        run,
+        "opening a panel restarted the render"
+    );
+
+    click(&mut h, "integrator");
+    click(&mut h, "nee");
+    wait_for(&mut h, "the nee render", |a| {
+        a.renderer.main().settings().integrator == "nee" && !a.renderer.is_moving()
+    });
+    assert_ne!(h.state().renderer.main_run(), run);
+    // nee declares no heuristic: its panel is generated from its own declaration.
+    assert!(h.query_by_label("heuristic").is_none());
+
+    // The slider and its number box share the label; either takes the value.
+    h.get_all_by_label("max_depth")
+        .next()
+        .expect("a max_depth slider")
+        .set_value_accesskit(8.0);
+    wait_for(&mut h, "max_depth=8", |a| {
+        param(a, "max_depth") == Some("8")
+    });
+    let st = h.state().renderer.main().settings().clone();
+    assert_eq!(
+        st.params,
+        vec![("max_depth".to_string(), "8".to_string())],
+        "only non-default values are passed"
+    );
+    wait_for(&mut h, "a pass at the new settings", |a| {
+        a.renderer.stats().spp >= 1
+    });
+}
+
+#[test]
+fn picking_a_layer_and_a_grid_shows_the_strategies() {
+    let mut h = harness();
+    wait_for(&mut h, "a first full pass", |a| {
+        a.frame.as_ref().is_some_and(|f| f.spp >= 2 && !f.preview)
+    });
+    click(&mut h, "Layers");
+    click(&mut h, "layer");
+    click(&mut h, "weighted/light");
+    assert_eq!(h.state().state.persisted.layer, "weighted/light");
+    // The shown image is now the light-sampling share: dimmer than the whole image.
+    let image_mean = h.state().renderer.main().snapshot(0).mean().element_sum();
+    wait_for(&mut h, "a frame of the layer", |a| {
+        a.frame.as_ref().is_some_and(|f| {
+            let m: f32 = f.a.pixels.iter().map(|p| p[0] + p[1] + p[2]).sum::<f32>()
+                / f.a.pixels.len() as f32;
+            m > 0.0 && m < 0.95 * image_mean
+        })
+    });
+    click(&mut h, "grid of a group");
+    wait_for(&mut h, "a grid frame", |a| {
+        a.frame.as_ref().is_some_and(|f| f.tiles.is_some())
+    });
+    let f = h.state().frame.clone().expect("frame");
+    let tiles = f.tiles.as_ref().expect("tiles");
+    assert_eq!(tiles.labels, vec!["weighted/bsdf", "weighted/light"]);
+    assert_eq!(f.size, (2 * tiles.tile.0, tiles.tile.1));
+    // Picking a layer changes no render setting: the session was never restarted.
+    assert_eq!(h.state().renderer.main_run(), 1);
+}
+
+#[test]
+fn screenshot_is_the_picture_shown_and_exr_the_linear_layer() {
+    let dir = std::env::temp_dir().join(format!("bidirlab-ui-export-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let mut h = harness();
+    h.state_mut().state.persisted.export_dir = dir.display().to_string();
+    h.state_mut().state.persisted.exposure = 1.0;
+    wait_for(&mut h, "a few passes", |a| {
+        a.frame.as_ref().is_some_and(|f| f.spp >= 4 && !f.preview)
+    });
+    click(&mut h, "Pause");
+    // Let the last snapshot land, then show it one image pixel per screen pixel.
+    std::thread::sleep(Duration::from_millis(400));
+    h.state_mut().state.view.scale = Some(1.0);
+    h.run_steps(3);
+    let shown = h.render().expect("render");
+    click(&mut h, "Export");
+    click(&mut h, "screenshot PNG");
+    click(&mut h, "linear EXR");
+    let msg = h
+        .state()
+        .state
+        .message
+        .clone()
+        .expect("a message says where the files went");
+    assert!(
+        msg.text.contains(&dir.display().to_string()),
+        "{}",
+        msg.text
+    );
+
+    let files: Vec<_> = std::fs::read_dir(&dir)
+        .expect("dir")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().to_string())
+        .collect();
+    let spp = h.state().frame.as_ref().expect("frame").spp;
+    let png = format!("cornell-box_mis_{spp}spp.png");
+    let exr = format!("cornell-box_mis_{}spp.exr", h.state().renderer.stats().spp);
+    assert!(files.contains(&png) && files.contains(&exr), "{files:?}");
+    assert!(
+        !files.iter().any(|f| f.ends_with(".tmp")),
+        "no temporary file left: {files:?}"
+    );
+
+    // The PNG is what the window showed, pixel for pixel (within GPU rounding).
+    let saved = image::open(dir.join(&png)).expect("png").to_rgba8();
+    let rect = h.state().state.image_rect;
+    assert_eq!((saved.width(), saved.height()), (256, 256));
+    let (mut bad, mut total) = (0, 0);
+    for y in 0..saved.height() {
+        for x in 0..saved.width() {
+            let (sx, sy) = (rect.min.x as u32 + x, rect.min.y as u32 + y);
+            if sx >= shown.width() || sy >= shown.height() {
+                continue;
+            }
+            let (a, b) = (saved.get_pixel(x, y), shown.get_pixel(sx, sy));
+            total += 1;
+            if (0..3).any(|c| (a[c] as i32 - b[c] as i32).abs() > 2) {
+                bad += 1;
+            }
+        }
+    }
+    assert!(
+        total > 60_000 && bad * 1000 <= total,
+        "{bad} of {total} pixels differ from the window"
+    );
+
+    // The EXR is the linear image layer as the session holds it.
+    let back = bidirlab::image_io::read_image(&dir.join(&exr)).expect("exr");
+    let now = h.state().renderer.main().snapshot(0);
+    assert_eq!(back.pixels, now.pixels);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_failed_scene_load_keeps_the_scene_and_says_why() {
+    let mut h = harness();
+    wait_for(&mut h, "a first frame", |a| a.frame.is_some());
+    let run = h.state().renderer.main_run();
+    h.state_mut().state.scene_field = "/nonexistent/broken.gltf".into();
+    h.step();
+    click(&mut h, "Open");
+    wait_for(&mut h, "the load to fail", |a| {
+        a.state
+            .message
+            .as_ref()
+            .is_some_and(|m| m.text.contains("broken.gltf"))
+    });
+    assert_eq!(h.state().renderer.scene().name, "cornell-box");
+    assert_eq!(h.state().state.persisted.scene, "cornell-box");
+    assert_eq!(h.state().renderer.main_run(), run, "the render went on");
+    // The error is shown in the window.
+    assert!(h.query_by_label_contains("broken.gltf").is_some());
+}
+
+#[test]
+fn comparison_gives_both_sides_equal_time_and_errors_against_a_pinned_reference() {
+    let mut h = harness();
+    wait_for(&mut h, "a few passes", |a| a.renderer.stats().spp >= 8);
+    click(&mut h, "Reference");
+    click(&mut h, "pin current render");
+    assert!(h.state().state.reference.is_some());
+    click(&mut h, "Compare");
+    click(&mut h, "compare A with B");
+    wait_for(&mut h, "B to start", |a| {
+        a.renderer.b().is_some() && a.renderer.stats_b().is_some_and(|s| s.elapsed > 1.0)
+    });
+    wait_for(&mut h, "both sides to render a while", |a| {
+        a.renderer.stats().elapsed > 1.5
+    });
+    let (ta, tb) = (
+        h.state().renderer.stats().elapsed,
+        h.state().renderer.stats_b().expect("b").elapsed,
+    );
+    assert!((ta - tb).abs() < 0.6, "A {ta:.2} s against B {tb:.2} s");
+    assert_eq!(
+        h.state().renderer.b().expect("b").settings().integrator,
+        "nee"
+    );
+    wait_for(&mut h, "error checkpoints of both runs", |a| {
+        let runs = &a.state.runs;
+        let (ra, rb) = (a.renderer.main_run(), a.renderer.b_run().unwrap_or(0));
+        runs.latest(ra).is_some() && runs.latest(rb).is_some()
+    });
+    wait_for(&mut h, "a split frame", |a| {
+        a.frame.as_ref().is_some_and(|f| f.b.is_some())
+    });
+}
