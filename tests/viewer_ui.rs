@@ -51,12 +51,10 @@ fn click(h: &mut Harness<'static, ViewerApp>, label: &str) {
     h.run_steps(2);
 }
 
-fn param<'a>(app: &'a ViewerApp, key: &str) -> Option<&'a str> {
-    let s = app.renderer.main().settings();
-    s.params
-        .iter()
-        .find(|(k, _)| k == key)
-        .map(|(_, v)| v.as_str())
+fn param(app: &ViewerApp, key: &str) -> Option<String> {
+    let main = app.renderer.main();
+    let found = main.settings().params.iter().find(|(k, _)| k == key);
+    found.map(|(_, v)| v.clone())
 }
 
 #[test]
@@ -91,7 +89,7 @@ fn switching_integrator_and_moving_a_parameter_restart_the_session() {
         .expect("a max_depth slider")
         .set_value_accesskit(8.0);
     wait_for(&mut h, "max_depth=8", |a| {
-        param(a, "max_depth") == Some("8")
+        param(a, "max_depth").as_deref() == Some("8")
     });
     let st = h.state().renderer.main().settings().clone();
     assert_eq!(

@@ -6,7 +6,6 @@
 use super::feed::Frame;
 use super::sessions::Renderer;
 use super::state::ViewerState;
-use super::FrameClock;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -44,6 +43,24 @@ pub struct Bench {
     drag_last_seq: u64,
     run_before: u64,
     written: bool,
+    /// Process CPU seconds and frame count at the start of the measured part of the pause.
+    paused_cpu: Option<(f64, usize)>,
+    paused_cpu_ms_per_frame: f64,
+    pass_rendering: Vec<f64>,
+    pass_paused: Vec<f64>,
+}
+
+/// CPU seconds this process has used (all threads: the UI, llvmpipe's rasteriser threads, the
+/// feed, and the render threads when they run). Per frame while paused, it is what the display
+/// path costs whatever else loads the machine.
+fn process_cpu_seconds() -> f64 {
+    // SAFETY: getrusage fills the struct it is given and touches nothing else.
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) } != 0 {
+        return f64::NAN;
+    }
+    let t = |v: libc::timeval| v.tv_sec as f64 + v.tv_usec as f64 * 1e-6;
+    t(u.ru_utime) + t(u.ru_stime)
 }
 
 fn percentile(v: &[f64], q: f64) -> f64 {
@@ -81,6 +98,10 @@ impl Bench {
             drag_last_seq: 0,
             run_before: 0,
             written: false,
+            paused_cpu: None,
+            paused_cpu_ms_per_frame: f64::NAN,
+            pass_rendering: Vec::new(),
+            pass_paused: Vec::new(),
         }
     }
 
@@ -95,14 +116,21 @@ impl Bench {
     }
 
     /// Called once per frame, after the UI was laid out.
+    /// `pass_ms` is how long the previous UI pass took on the UI thread.
     pub fn step(
         &mut self,
         state: &mut ViewerState,
         renderer: &Renderer,
         frame: Option<&Frame>,
-        _clock: &FrameClock,
+        pass_ms: f64,
         now: Instant,
     ) {
+        match self.phase {
+            Phase::Rendering => self.pass_rendering.push(pass_ms),
+            Phase::Paused => self.pass_paused.push(pass_ms),
+            _ => {}
+        }
+
         let interval = self
             .last
             .map(|l| now.duration_since(l).as_secs_f64() * 1000.0);
@@ -125,8 +153,16 @@ impl Bench {
                 // The first interval still holds the pause itself.
                 if t > 0.2 {
                     self.paused_ms.extend(interval);
+                    if self.paused_cpu.is_none() {
+                        self.paused_cpu = Some((process_cpu_seconds(), self.paused_ms.len()));
+                    }
                 }
                 if t >= MEASURE {
+                    if let Some((c0, n0)) = self.paused_cpu {
+                        let frames = (self.paused_ms.len() - n0).max(1);
+                        self.paused_cpu_ms_per_frame =
+                            (process_cpu_seconds() - c0) * 1000.0 / frames as f64;
+                    }
                     state.actions.push(super::state::Action::TogglePause);
                     self.to(Phase::Settle, now);
                 }
@@ -210,7 +246,8 @@ impl Bench {
             return;
         }
         self.written = true;
-        let settings = renderer.main().settings();
+        let main = renderer.main();
+        let settings = main.settings();
         let report = serde_json::json!({
             "scene": renderer.scene().name,
             "integrator": settings.integrator,
@@ -219,6 +256,11 @@ impl Bench {
             "frame_interval_rendering": summary(&self.rendering_ms),
             "frame_interval_paused": summary(&self.paused_ms),
             "frame_interval_dragging": summary(&self.drag_ms),
+            "paused_process_cpu_ms_per_frame": self.paused_cpu_ms_per_frame,
+            "ui_pass_rendering": summary(&self.pass_rendering),
+            "ui_pass_paused": summary(&self.pass_paused),
+            "cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0),
+            "load_average": std::fs::read_to_string("/proc/loadavg").unwrap_or_default().trim(),
             "camera_move_to_new_image_ms": {
                 "trials": self.latency_ms,
                 "median": percentile(&self.latency_ms, 0.5),

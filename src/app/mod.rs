@@ -121,6 +121,8 @@ pub struct ViewerApp {
     last_print: Instant,
     pub clock: FrameClock,
     bench: Option<bench::Bench>,
+    /// How long the last UI pass took on the UI thread (ms), for the benchmark.
+    pub last_pass_ms: f64,
 }
 
 fn open_scene(name: &str) -> Result<Scene, String> {
@@ -195,6 +197,7 @@ impl ViewerApp {
             last_print: Instant::now(),
             clock: FrameClock::default(),
             bench,
+            last_pass_ms: 0.0,
         })
     }
 
@@ -373,12 +376,15 @@ impl ViewerApp {
                 self.report(r.map(|p| vec![p]));
             }
             Action::ExportPair => {
-                let (Some(b), Some(sb)) = (self.renderer.b(), self.renderer.stats_b()) else {
+                let layer = self.layer_index();
+                let (Some(b_img), Some(sb)) = (
+                    self.renderer.b().map(|b| b.snapshot(layer)),
+                    self.renderer.stats_b().cloned(),
+                ) else {
                     self.state.error("turn on the comparison first");
                     return;
                 };
-                let layer = self.layer_index();
-                let (a_img, b_img) = (self.renderer.main().snapshot(layer), b.snapshot(layer));
+                let a_img = self.renderer.main().snapshot(layer);
                 let sa = self.stem(
                     &self.state.persisted.integrator.label(),
                     self.renderer.stats().spp,
@@ -538,7 +544,7 @@ impl ViewerApp {
                 &mut self.state,
                 &self.renderer,
                 self.frame.as_deref(),
-                &self.clock,
+                self.last_pass_ms,
                 now,
             );
             if b.done() {
@@ -579,6 +585,7 @@ impl ViewerApp {
         if self.opts.print_stats {
             ctx.request_repaint_after(Duration::from_millis(500));
         }
+        self.last_pass_ms = now.elapsed().as_secs_f64() * 1000.0;
     }
 }
 

@@ -13,7 +13,8 @@
 
 use crate::scene::Scene;
 use crate::session::{RenderSession, RenderSettings, Stats};
-use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, RwLock, RwLockReadGuard};
 use std::time::{Duration, Instant};
 
 /// How long settings must stay unchanged before the full-resolution render restarts.
@@ -25,8 +26,8 @@ pub const PREVIEW_PASS: f64 = 0.015;
 const PREVIEW_PATIENCE: Duration = Duration::from_millis(40);
 /// Render-time slice of each comparison side before the other takes over.
 const SLICE: f64 = 0.2;
-/// How often statistics are read (each read locks every band in turn).
-const STATS_EVERY: Duration = Duration::from_millis(50);
+/// How often the poller thread reads statistics (see [`Side`]).
+const STATS_EVERY: Duration = Duration::from_millis(100);
 
 /// Starts a session whose threads run at nice +10, so the UI thread (nice 0) gets the core it
 /// asks for: Linux threads inherit the creator's niceness, so the session is built on a short
@@ -68,10 +69,92 @@ pub fn preview_settings(full: &RenderSettings, samples_per_second: f64) -> Rende
     s
 }
 
+/// One session, shared with a statistics poller thread. `RenderSession::stats` locks every
+/// film band in turn and waits for the ones being rendered; with the render threads at a lower
+/// priority and the machine busy, that wait reached a second in the benchmark. So the UI
+/// thread never reads statistics itself: the poller does, and the UI takes its last copy.
 struct Side {
-    session: RenderSession,
+    session: Arc<RwLock<RenderSession>>,
     run: u64,
+    /// The poller's latest statistics of this run.
     stats: Stats,
+    polled: Arc<Mutex<(u64, Stats)>>,
+    /// Bumped by every restart, so statistics of an earlier run are not taken for this one.
+    generation: Arc<AtomicU64>,
+}
+
+fn read(s: &RwLock<RenderSession>) -> RwLockReadGuard<'_, RenderSession> {
+    s.read().unwrap_or_else(|e| e.into_inner())
+}
+
+impl Side {
+    fn new(session: RenderSession, run: u64) -> Self {
+        let stats = Stats {
+            integrator: session.settings().integrator.clone(),
+            ..Stats::default()
+        };
+        let side = Side {
+            session: Arc::new(RwLock::new(session)),
+            run,
+            stats: stats.clone(),
+            polled: Arc::new(Mutex::new((0, stats))),
+            generation: Arc::new(AtomicU64::new(0)),
+        };
+        let (weak, polled, generation) = (
+            Arc::downgrade(&side.session),
+            side.polled.clone(),
+            side.generation.clone(),
+        );
+        // Ends with the session (the weak reference no longer upgrades).
+        let _ = std::thread::Builder::new()
+            .name("bidirlab-stats".into())
+            .spawn(move || loop {
+                std::thread::sleep(STATS_EVERY);
+                let Some(session) = weak.upgrade() else {
+                    return;
+                };
+                let guard = read(&session);
+                // Restarts happen under the write lock: the generation is stable while reading.
+                let g = generation.load(Ordering::Relaxed);
+                let st = guard.stats();
+                drop(guard);
+                *polled.lock().unwrap_or_else(|e| e.into_inner()) = (g, st);
+            });
+        side
+    }
+
+    fn get(&self) -> RwLockReadGuard<'_, RenderSession> {
+        read(&self.session)
+    }
+
+    /// Restarts with `settings`; `Ok(false)` if the poller is reading just now (try again next
+    /// frame rather than wait for it).
+    fn restart(&mut self, settings: RenderSettings) -> Result<bool, String> {
+        let mut guard = match self.session.try_write() {
+            Ok(g) => g,
+            Err(std::sync::TryLockError::WouldBlock) => return Ok(false),
+            Err(std::sync::TryLockError::Poisoned(e)) => e.into_inner(),
+        };
+        guard.restart(settings)?;
+        self.generation.fetch_add(1, Ordering::Relaxed);
+        self.stats = Stats {
+            integrator: guard.settings().integrator.clone(),
+            ..Stats::default()
+        };
+        Ok(true)
+    }
+
+    /// Takes the poller's statistics if they are of the current run.
+    fn refresh(&mut self) {
+        let (g, st) = self
+            .polled
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone();
+        if g == self.generation.load(Ordering::Relaxed) && st.integrator == self.stats.integrator {
+            self.stats = st;
+        }
+    }
 }
 
 pub struct Renderer {
@@ -92,7 +175,6 @@ pub struct Renderer {
     filling: bool,
     running_b: bool,
     user_paused: bool,
-    stats_at: Instant,
     /// Samples per second of the last full render, for sizing the preview.
     rate: f64,
 }
@@ -100,14 +182,9 @@ pub struct Renderer {
 impl Renderer {
     pub fn new(scene: Arc<Scene>, settings: RenderSettings) -> Result<Self, String> {
         let session = spawn_session(scene.clone(), settings)?;
-        let stats = session.stats();
         Ok(Renderer {
             scene,
-            main: Side {
-                session,
-                run: 1,
-                stats,
-            },
+            main: Side::new(session, 1),
             preview: None,
             preview_started: Instant::now(),
             b: None,
@@ -119,7 +196,6 @@ impl Renderer {
             filling: false,
             running_b: false,
             user_paused: false,
-            stats_at: Instant::now(),
             rate: 1e6,
         })
     }
@@ -128,12 +204,12 @@ impl Renderer {
         &self.scene
     }
 
-    pub fn main(&self) -> &RenderSession {
-        &self.main.session
+    pub fn main(&self) -> RwLockReadGuard<'_, RenderSession> {
+        self.main.get()
     }
 
-    pub fn b(&self) -> Option<&RenderSession> {
-        self.b.as_ref().map(|b| &b.session)
+    pub fn b(&self) -> Option<RwLockReadGuard<'_, RenderSession>> {
+        self.b.as_ref().map(|b| b.get())
     }
 
     pub fn main_run(&self) -> u64 {
@@ -144,6 +220,7 @@ impl Renderer {
         self.b.as_ref().map(|b| b.run)
     }
 
+    /// The main render's statistics, as last read (a fraction of a second old).
     pub fn stats(&self) -> &Stats {
         &self.main.stats
     }
@@ -158,9 +235,9 @@ impl Renderer {
     }
 
     /// The preview to show (while moving) or to fill the main render's first pass from.
-    pub fn preview(&self) -> Option<(&RenderSession, u64)> {
+    pub fn preview(&self) -> Option<(RwLockReadGuard<'_, RenderSession>, u64)> {
         let p = self.preview.as_ref()?;
-        (self.pending.is_some() || self.filling).then_some((&p.session, p.run))
+        (self.pending.is_some() || self.filling).then(|| (p.get(), p.run))
     }
 
     fn run_id(&mut self) -> u64 {
@@ -170,7 +247,17 @@ impl Renderer {
 
     /// Replaces the scene: every session restarts on it.
     pub fn set_scene(&mut self, scene: Arc<Scene>, settings: RenderSettings) -> Result<(), String> {
-        self.main.session.set_scene(scene.clone(), settings)?;
+        self.main
+            .session
+            .write()
+            .unwrap_or_else(|e| e.into_inner())
+            .set_scene(scene.clone(), settings)?;
+        self.main.generation.fetch_add(1, Ordering::Relaxed);
+        let integrator = self.main.get().settings().integrator.clone();
+        self.main.stats = Stats {
+            integrator,
+            ..Stats::default()
+        };
         self.scene = scene;
         self.main.run = self.run_id();
         self.preview = None;
@@ -178,16 +265,15 @@ impl Renderer {
         self.pending = None;
         self.failed = None;
         self.filling = false;
-        self.refresh_stats(true);
         Ok(())
     }
 
     pub fn set_paused(&mut self, paused: bool) {
         self.user_paused = paused;
         if paused {
-            self.main.session.pause();
+            self.main.get().pause();
             if let Some(b) = &self.b {
-                b.session.pause();
+                b.get().pause();
             }
         }
     }
@@ -201,16 +287,17 @@ impl Renderer {
         now: Instant,
     ) -> Result<(), String> {
         let mut result = Ok(());
-        let stale = want != self.main.session.settings() && self.failed.as_ref() != Some(want);
+        self.refresh_stats();
+        let stale = want != self.main.get().settings() && self.failed.as_ref() != Some(want);
         if !stale {
             self.pending = None;
         } else if self.pending.as_ref() != Some(want) {
             self.pending = Some(want.clone());
             self.last_change = now;
             self.preview_dirty = true;
-            self.main.session.pause();
+            self.main.get().pause();
             if let Some(b) = &self.b {
-                b.session.pause();
+                b.get().pause();
             }
         }
         if self.preview_dirty {
@@ -224,11 +311,20 @@ impl Renderer {
         }
         if let Some(want) = self.pending.clone() {
             if now.duration_since(self.last_change) >= REST {
-                match self.main.session.restart(want.clone()) {
-                    Ok(()) => {
+                match self.main.restart(want.clone()) {
+                    Ok(false) => return result, // the poller is reading: next frame
+                    Ok(true) => {
                         self.main.run = self.run_id();
                         self.filling = self.preview.is_some();
                         self.failed = None;
+                        // Equal time: a comparison starts both sides together.
+                        if let Some(b) = &mut self.b {
+                            let s = b.get().settings().clone();
+                            if matches!(b.restart(s), Ok(true)) {
+                                b.run = self.next_run;
+                                self.next_run += 1;
+                            }
+                        }
                     }
                     Err(e) => {
                         self.failed = Some(want);
@@ -238,9 +334,8 @@ impl Renderer {
                 self.pending = None;
                 self.preview_dirty = false;
                 if let Some(p) = &self.preview {
-                    p.session.pause();
+                    p.get().pause();
                 }
-                self.refresh_stats(true);
             }
         }
         if self.pending.is_none() {
@@ -248,7 +343,6 @@ impl Renderer {
                 result = Err(e);
             }
         }
-        self.refresh_stats(false);
         if self.filling && self.main.stats.spp >= 1 {
             self.filling = false;
         }
@@ -260,92 +354,82 @@ impl Renderer {
     fn restart_preview(&mut self, want: &RenderSettings, now: Instant) -> Result<(), String> {
         let ps = preview_settings(want, self.rate);
         if let Some(p) = &self.preview {
-            if p.session.settings() == &ps {
+            if p.get().settings() == &ps {
                 self.preview_dirty = false;
                 return Ok(());
             }
-            let done = p.session.film().min_passes() >= 1;
-            if !done && now.duration_since(self.preview_started) < PREVIEW_PATIENCE {
+            if p.stats.spp < 1 && now.duration_since(self.preview_started) < PREVIEW_PATIENCE {
                 return Ok(()); // try again next frame
             }
         }
-        self.preview_dirty = false;
-        self.preview_started = now;
-        let run = self.run_id();
+        let run = self.next_run;
         match &mut self.preview {
             Some(p) => {
-                p.session.restart(ps)?;
+                if !p.restart(ps)? {
+                    return Ok(());
+                }
                 p.run = run;
             }
             None => {
                 let session = spawn_session(self.scene.clone(), ps)?;
-                let stats = session.stats();
-                self.preview = Some(Side {
-                    session,
-                    run,
-                    stats,
-                });
+                self.preview = Some(Side::new(session, run));
             }
         }
+        self.next_run += 1;
+        self.preview_dirty = false;
+        self.preview_started = now;
         Ok(())
     }
 
     fn follow_b(&mut self, want_b: Option<&RenderSettings>) -> Result<(), String> {
-        match (want_b, &mut self.b) {
-            (None, _) => self.b = None,
-            (Some(w), Some(b)) if b.session.settings() == w => {}
-            (Some(w), Some(b)) => {
-                if self.failed.as_ref() == Some(w) {
-                    return Ok(());
+        let Some(w) = want_b else {
+            self.b = None;
+            return Ok(());
+        };
+        if self.failed.as_ref() == Some(w) {
+            return Ok(());
+        }
+        match &mut self.b {
+            Some(b) if b.get().settings() == w => return Ok(()),
+            Some(b) => match b.restart(w.clone()) {
+                Ok(false) => return Ok(()),
+                Ok(true) => {
+                    b.run = self.next_run;
+                    self.next_run += 1;
                 }
-                if let Err(e) = b.session.restart(w.clone()) {
+                Err(e) => {
                     self.failed = Some(w.clone());
                     return Err(e);
                 }
-                b.run = self.next_run;
-                self.next_run += 1;
-                // A fresh comparison: both sides start from zero time.
-                if self.main.stats.elapsed > 0.0 {
-                    let s = self.main.session.settings().clone();
-                    self.main.session.restart(s)?;
-                    self.main.run = self.run_id();
-                }
-            }
-            (Some(w), None) => {
-                if self.failed.as_ref() == Some(w) {
-                    return Ok(());
-                }
+            },
+            None => {
                 let session = spawn_session(self.scene.clone(), w.clone())
                     .inspect_err(|_| self.failed = Some(w.clone()))?;
-                let stats = session.stats();
                 let run = self.run_id();
-                self.b = Some(Side {
-                    session,
-                    run,
-                    stats,
-                });
-                let s = self.main.session.settings().clone();
-                self.main.session.restart(s)?;
-                self.main.run = self.run_id();
+                self.b = Some(Side::new(session, run));
             }
+        }
+        // A fresh comparison: both sides start from zero time.
+        let s = self.main.get().settings().clone();
+        if matches!(self.main.restart(s), Ok(true)) {
+            self.main.run = self.run_id();
         }
         Ok(())
     }
 
-    fn refresh_stats(&mut self, now: bool) {
-        if !now && self.stats_at.elapsed() < STATS_EVERY {
-            return;
-        }
-        self.stats_at = Instant::now();
-        self.main.stats = self.main.session.stats();
+    fn refresh_stats(&mut self) {
+        self.main.refresh();
         if self.main.stats.elapsed > 0.3
             && self.main.stats.samples_per_second() > 0.0
             && self.b.is_none()
         {
             self.rate = self.main.stats.samples_per_second();
         }
-        if let Some(b) = &mut self.b {
-            b.stats = b.session.stats();
+        for side in [self.preview.as_mut(), self.b.as_mut()]
+            .into_iter()
+            .flatten()
+        {
+            side.refresh();
         }
     }
 
@@ -356,8 +440,9 @@ impl Renderer {
             return;
         }
         let Some(b) = &mut self.b else {
-            if self.main.session.is_paused() {
-                self.main.session.resume();
+            let m = self.main.get();
+            if m.is_paused() {
+                m.resume();
             }
             return;
         };
@@ -369,11 +454,11 @@ impl Renderer {
             self.running_b = true;
         }
         if self.running_b {
-            self.main.session.pause();
-            b.session.resume();
+            self.main.get().pause();
+            b.get().resume();
         } else {
-            b.session.pause();
-            self.main.session.resume();
+            b.get().pause();
+            self.main.get().resume();
         }
     }
 }
