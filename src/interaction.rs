@@ -33,16 +33,22 @@ pub struct ScatterSample {
     pub weight: Color,
     pub pdf: f32,
     pub delta: bool,
+    /// Relative index of refraction crossed (1 for reflection); see [`crate::bsdf::BsdfSample`].
+    pub eta: f32,
 }
 
 impl SurfaceInteraction {
-    #[inline]
+    #[inline(always)]
     pub fn from_hit(scene: &Scene, hit: &Hit) -> Self {
         let tri = &scene.triangles[hit.triangle as usize];
         let b0 = 1.0 - hit.b1 - hit.b2;
         let p = tri.p[0] * b0 + tri.p[1] * hit.b1 + tri.p[2] * hit.b2;
-        let ng = tri.cross().normalize();
-        let mut ns = (tri.n[0] * b0 + tri.n[1] * hit.b1 + tri.n[2] * hit.b2).normalize_or_zero();
+        let ng = scene.geometric_normals[hit.triangle as usize];
+        let mut ns = if tri.n[0] == tri.n[1] && tri.n[1] == tri.n[2] {
+            tri.n[0] // flat shading: nothing to interpolate
+        } else {
+            (tri.n[0] * b0 + tri.n[1] * hit.b1 + tri.n[2] * hit.b2).normalize_or_zero()
+        };
         if ns == Vec3::ZERO || !ns.is_finite() {
             ns = ng;
         } else if ns.dot(ng) < 0.0 {
@@ -90,7 +96,7 @@ impl SurfaceInteraction {
     }
 
     /// f(wo, wi)·|cos θi| (shading cosine), world directions, both pointing away from the surface.
-    #[inline]
+    #[inline(always)]
     pub fn eval_cos(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> Color {
         if !self.sides_agree(wo, wi) {
             return Color::ZERO;
@@ -99,17 +105,36 @@ impl SurfaceInteraction {
         self.bsdf.eval(lo, li) * (li.z.abs() * self.adjoint_correction(wo, wi, mode))
     }
 
+    /// f(wo, wi)·|cos θi| and the solid-angle density of sampling `wi` given `wo`, sharing
+    /// their frame changes: what a light sample needs for its contribution and MIS weight.
+    #[inline(always)]
+    pub fn eval_cos_and_pdf(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> (Color, f32) {
+        if !self.sides_agree(wo, wi) {
+            return (Color::ZERO, 0.0);
+        }
+        let (lo, li) = (self.shading.to_local(wo), self.shading.to_local(wi));
+        let f = self.bsdf.eval(lo, li) * (li.z.abs() * self.adjoint_correction(wo, wi, mode));
+        (f, self.bsdf.pdf(lo, li))
+    }
+
     /// Solid-angle density of sampling `wi` given `wo`.
-    #[inline]
+    #[inline(always)]
     pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
         if !self.sides_agree(wo, wi) {
             return 0.0;
         }
-        self.bsdf.pdf(self.shading.to_local(wo), self.shading.to_local(wi))
+        self.bsdf
+            .pdf(self.shading.to_local(wo), self.shading.to_local(wi))
     }
 
-    #[inline]
-    pub fn sample(&self, wo: Vec3, u1: f32, u2: Vec2, mode: TransportMode) -> Option<ScatterSample> {
+    #[inline(always)]
+    pub fn sample(
+        &self,
+        wo: Vec3,
+        u1: f32,
+        u2: Vec2,
+        mode: TransportMode,
+    ) -> Option<ScatterSample> {
         let lo = self.shading.to_local(wo);
         let s = self.bsdf.sample(lo, u1, u2, mode)?;
         let wi = self.shading.to_world(s.wi);
@@ -125,6 +150,7 @@ impl SurfaceInteraction {
             weight,
             pdf: s.pdf,
             delta: s.delta,
+            eta: s.eta,
         })
     }
 }

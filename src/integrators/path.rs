@@ -77,7 +77,12 @@ pub static INTEGRATORS: [IntegratorInfo; 3] = [
             p.push(heuristic_param());
             p
         },
-        build: |p| Box::new(PathTracer::from_params(Strategy::Mis(p.heuristic("heuristic")), p)),
+        build: |p| {
+            Box::new(PathTracer::from_params(
+                Strategy::Mis(p.heuristic("heuristic")),
+                p,
+            ))
+        },
     },
 ];
 
@@ -122,35 +127,86 @@ impl PathTracer {
 impl Integrator for PathTracer {
     fn layers(&self) -> Vec<String> {
         match self.strategy {
-            Strategy::Mis(_) => ["image", "weighted/bsdf", "weighted/light", "unweighted/bsdf", "unweighted/light"]
-                .map(String::from)
-                .to_vec(),
+            Strategy::Mis(_) => [
+                "image",
+                "weighted/bsdf",
+                "weighted/light",
+                "unweighted/bsdf",
+                "unweighted/light",
+            ]
+            .map(String::from)
+            .to_vec(),
             _ => vec!["image".to_string()],
         }
     }
 
-    fn radiance(&self, tracer: &mut Tracer, origin: Vec3, dir: Vec3, skip: u32, sampler: &mut Sampler, out: &mut [Color]) {
+    fn radiance(
+        &self,
+        tracer: &mut Tracer,
+        origin: Vec3,
+        dir: Vec3,
+        skip: u32,
+        sampler: &mut Sampler,
+        out: &mut [Color],
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if crate::simd::has_avx2_fma() {
+            // SAFETY: the processor has AVX2 and FMA (checked just above).
+            return unsafe { self.walk_avx2(tracer, origin, dir, skip, sampler, out) };
+        }
+        self.walk(tracer, origin, dir, skip, sampler, out)
+    }
+}
+
+impl PathTracer {
+    /// [`PathTracer::walk`] compiled for AVX2 + FMA (see [`crate::simd`]).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn walk_avx2(
+        &self,
+        tracer: &mut Tracer,
+        origin: Vec3,
+        dir: Vec3,
+        skip: u32,
+        sampler: &mut Sampler,
+        out: &mut [Color],
+    ) {
+        self.walk(tracer, origin, dir, skip, sampler, out)
+    }
+
+    /// The random walk itself (see the module comment).
+    #[inline(always)]
+    fn walk(
+        &self,
+        tracer: &mut Tracer,
+        origin: Vec3,
+        dir: Vec3,
+        skip: u32,
+        sampler: &mut Sampler,
+        out: &mut [Color],
+    ) {
         let scene = tracer.scene;
         let layers = out.len() > 1;
         let mut beta = Color::ONE;
+        // Product of η² over the refractions so far: β·eta_scale is the throughput Russian
+        // roulette should judge, without radiance's 1/η² compression inside glass.
+        let mut eta_scale = 1.0f32;
         let (mut origin, mut dir, mut skip) = (origin, dir, skip);
         // The previous vertex, for the MIS weight of emission found by BSDF sampling.
         let mut prev_specular = true;
         let mut prev_pdf = 0.0f32;
         let mut prev_p = origin;
         let mut depth = 1u32; // segments of the path so far, counting the ray about to be traced
-        loop {
-            let Some(hit) = tracer.intersect(origin, dir, skip) else {
-                break;
-            };
+        while let Some(hit) = tracer.intersect(origin, dir, skip) {
             let si = SurfaceInteraction::from_hit(scene, &hit);
             let wo = -dir;
-            // Same dimension layout at every vertex, whichever branches run.
-            let u_light_select = sampler.next_1d();
+            // Same dimension layout at every vertex, whichever branches run: the two 2D
+            // warps get their own Sobol pairs; the discrete choices share one.
             let u_light = sampler.next_2d();
-            let u_lobe = sampler.next_1d();
             let u_dir = sampler.next_2d();
-            let u_rr = sampler.next_1d();
+            let u_light_select = sampler.next_2d();
+            let u_choices = sampler.next_2d();
+            let (u_lobe, u_rr) = (u_choices.x, u_choices.y);
 
             // Emission found by the BSDF-sampled ray that reached this point.
             let light_index = scene.triangle_light[hit.triangle as usize];
@@ -189,7 +245,7 @@ impl Integrator for PathTracer {
             let connectable = !si.bsdf.is_delta();
             if connectable && self.strategy != Strategy::Naive {
                 if let Some(ls) = sample_li(scene, si.p, u_light_select, u_light) {
-                    let f = si.eval_cos(wo, ls.wi, TransportMode::Radiance);
+                    let (f, pdf_bsdf) = si.eval_cos_and_pdf(wo, ls.wi, TransportMode::Radiance);
                     if f.max_element() > 0.0 && ls.li.max_element() > 0.0 && ls.pdf > 0.0 {
                         let from = si.spawn_origin(ls.wi);
                         if !tracer.occluded(from, ls.point, hit.triangle, ls.triangle) {
@@ -199,7 +255,7 @@ impl Integrator for PathTracer {
                                     let w = if ls.delta {
                                         1.0
                                     } else {
-                                        Self::mis_weight(h, ls.pdf, si.pdf(wo, ls.wi), false)
+                                        Self::mis_weight(h, ls.pdf, pdf_bsdf, false)
                                     };
                                     out[IMAGE] += w * contribution;
                                     if layers {
@@ -219,6 +275,7 @@ impl Integrator for PathTracer {
                 break;
             };
             beta *= s.weight;
+            eta_scale *= s.eta * s.eta;
             prev_specular = s.delta;
             prev_pdf = s.pdf;
             prev_p = si.p;
@@ -227,9 +284,9 @@ impl Integrator for PathTracer {
             skip = hit.triangle;
             depth += 1;
 
-            // Russian roulette (pbrt-v4 §13.1.5): survive with probability min(max β, 0.95).
+            // Russian roulette (pbrt-v4 §13.1.5): survive with probability min(max β·η², 0.95).
             if depth > self.rr_depth {
-                let survive = beta.max_element().min(0.95);
+                let survive = (beta.max_element() * eta_scale).min(0.95);
                 if u_rr >= survive {
                     break;
                 }

@@ -10,8 +10,8 @@ mod distribution;
 
 pub use distribution::Distribution1D;
 
-use crate::math::{luminance, square_to_triangle, Frame};
-use crate::scene::{Material, PunctualLight, Scene, Texture, Triangle};
+use crate::math::{area_to_solid_angle, luminance, square_to_triangle, Frame};
+use crate::scene::{Material, PunctualLight, Scene, Triangle};
 use crate::Color;
 use glam::{Vec2, Vec3};
 use std::f32::consts::PI;
@@ -19,7 +19,11 @@ use std::f32::consts::PI;
 #[derive(Clone, Debug)]
 pub enum Light {
     /// Emissive triangle `triangle`, emitting towards its counter-clockwise normal.
-    Area { triangle: u32, area: f32, normal: Vec3 },
+    Area {
+        triangle: u32,
+        area: f32,
+        normal: Vec3,
+    },
     /// Radiant intensity in W/sr.
     Point { position: Vec3, intensity: Color },
     /// glTF spot: intensity times the smooth cone falloff between the inner and outer angles.
@@ -51,7 +55,12 @@ impl Light {
                 cos_inner,
                 cos_outer,
                 ..
-            } => 2.0 * PI * (1.0 - 0.5 * (cos_inner + cos_outer)) * luminance(*intensity),
+            } => {
+                // ∫ falloff dω: full intensity inside the inner cone, then the squared linear
+                // ramp in cos θ, whose mean over the ramp is 1/3.
+                let ramp = (cos_inner - cos_outer).max(0.0) / 3.0;
+                2.0 * PI * ((1.0 - cos_inner) + ramp) * luminance(*intensity)
+            }
             Light::Directional { irradiance, .. } => {
                 PI * scene_radius * scene_radius * luminance(*irradiance)
             }
@@ -73,7 +82,6 @@ pub fn spot_falloff(cos_theta: f32, cos_inner: f32, cos_outer: f32) -> f32 {
 pub fn collect_lights(
     triangles: &[Triangle],
     materials: &[Material],
-    _textures: &[Texture],
     punctual: &[PunctualLight],
 ) -> (Vec<Light>, Vec<u32>) {
     let mut lights = Vec::new();
@@ -143,8 +151,8 @@ impl LightSampler {
 
     /// Picks a light: (index, probability).
     #[inline]
-    pub fn sample(&self, u: f32) -> Option<(usize, f32)> {
-        self.distribution.sample(u)
+    pub fn sample(&self, u: Vec2) -> Option<(usize, f32)> {
+        self.distribution.sample(u.x, u.y)
     }
 
     #[inline]
@@ -177,8 +185,8 @@ pub struct LightSample {
 }
 
 /// Samples a light and a point on it as seen from `p` (pbrt-v4 §12.2).
-#[inline]
-pub fn sample_li(scene: &Scene, p: Vec3, u_select: f32, u: Vec2) -> Option<LightSample> {
+#[inline(always)]
+pub fn sample_li(scene: &Scene, p: Vec3, u_select: Vec2, u: Vec2) -> Option<LightSample> {
     let (index, pmf) = scene.light_sampler.sample(u_select)?;
     match scene.lights[index] {
         Light::Area {
@@ -207,7 +215,8 @@ pub fn sample_li(scene: &Scene, p: Vec3, u_select: f32, u: Vec2) -> Option<Light
                 wi,
                 point: q,
                 distance,
-                pdf: pmf * dist2 / (cos_light * area),
+                // Uniform by area (pdf 1/A), converted to solid angle at p.
+                pdf: pmf * area_to_solid_angle(1.0 / area, dist2, cos_light),
                 delta: false,
                 triangle,
             })
@@ -268,7 +277,7 @@ fn point_sample(p: Vec3, position: Vec3, intensity: Color, pmf: f32) -> Option<L
 /// The density with which [`sample_li`] from `p` would have produced the point `q` on emissive
 /// triangle `triangle` (solid angle at `p`, selection included): the light strategy's pdf for
 /// a direction found by BSDF sampling.
-#[inline]
+#[inline(always)]
 pub fn pdf_li(scene: &Scene, p: Vec3, triangle: u32, q: Vec3) -> f32 {
     let index = scene.triangle_light[triangle as usize];
     if index == u32::MAX {
@@ -281,7 +290,7 @@ pub fn pdf_li(scene: &Scene, p: Vec3, triangle: u32, q: Vec3) -> f32 {
         if cos_light <= 0.0 {
             return 0.0;
         }
-        scene.light_sampler.pmf(index as usize) * dist2 / (cos_light * area)
+        scene.light_sampler.pmf(index as usize) * area_to_solid_angle(1.0 / area, dist2, cos_light)
     } else {
         0.0
     }
