@@ -26,5 +26,8 @@ pub mod scene;
 pub mod session;
 pub mod simd;
 
+#[cfg(feature = "viewer")]
+pub mod app;
+
 /// Linear RGB radiance (or throughput, or reflectance): one f32 per channel.
 pub type Color = glam::Vec3;
