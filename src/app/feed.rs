@@ -6,7 +6,7 @@
 //! reference (comparison against a 1024² reference costs milliseconds: not for the UI thread).
 
 use super::display::GpuImage;
-use super::record::{Checkpoint, LOG_SPACING, MIN_SPACING};
+use super::record::{is_due, Checkpoint};
 use crate::film::{Film, LayerImage};
 use crate::metrics;
 use std::collections::HashMap;
@@ -368,10 +368,7 @@ impl Worker {
             {
                 continue;
             }
-            let due = self
-                .last_checkpoint
-                .get(&src.run)
-                .is_none_or(|&t| elapsed >= (t * LOG_SPACING).max(t + MIN_SPACING));
+            let due = is_due(self.last_checkpoint.get(&src.run).copied(), elapsed);
             if !due {
                 continue;
             }
@@ -392,7 +389,10 @@ impl Worker {
                     Checkpoint {
                         elapsed,
                         spp,
-                        metrics: m,
+                        rmse: m.rmse,
+                        rel_mse: m.rel_mse,
+                        mape: m.mape,
+                        ..Default::default()
                     },
                 ));
             }

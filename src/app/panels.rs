@@ -482,7 +482,7 @@ fn side_errors(ui: &mut egui::Ui, side: &str, runs: &RunLog, run: u64, stats: Op
     let err = match runs.latest(run) {
         Some(c) => format!(
             "relMSE {:.3e} · RMSE {:.3e} · MAPE {:.2}%",
-            c.metrics.rel_mse, c.metrics.rmse, c.metrics.mape
+            c.rel_mse, c.rmse, c.mape
         ),
         None => "no error yet (pin a reference)".into(),
     };
@@ -532,13 +532,13 @@ fn reference_section(ui: &mut egui::Ui, state: &mut ViewerState, info: &Info) {
     if let Some(c) = state.runs.latest(info.main_run) {
         egui::Grid::new("metrics").striped(true).show(ui, |ui| {
             ui.label("RMSE");
-            ui.monospace(format!("{:.4e}", c.metrics.rmse));
+            ui.monospace(format!("{:.4e}", c.rmse));
             ui.end_row();
             ui.label("relMSE");
-            ui.monospace(format!("{:.4e}", c.metrics.rel_mse));
+            ui.monospace(format!("{:.4e}", c.rel_mse));
             ui.end_row();
             ui.label("MAPE");
-            ui.monospace(format!("{:.3}%", c.metrics.mape));
+            ui.monospace(format!("{:.3}%", c.mape));
             ui.end_row();
         });
     }
@@ -564,12 +564,20 @@ fn relmse_plot(ui: &mut egui::Ui, runs: &RunLog) {
         .show(ui, |plot| {
             for r in &runs.runs {
                 let pts: PlotPoints = r
-                    .points
-                    .iter()
-                    .filter(|c| c.elapsed > 0.0 && c.metrics.rel_mse > 0.0)
-                    .map(|c| [c.elapsed.log10(), c.metrics.rel_mse.log10()])
+                    .curve
+                    .points()
+                    .map(|(t, e)| [t.log10(), e.log10()])
                     .collect();
-                plot.line(Line::new(format!("{} #{}", r.label, r.id), pts));
+                // The same least-squares slope `bidirlab converge` reports.
+                let slope = r
+                    .curve
+                    .fit()
+                    .map(|f| format!("  slope {:.2}", f.slope))
+                    .unwrap_or_default();
+                plot.line(Line::new(
+                    format!("{} #{}{slope}", r.curve.label, r.id),
+                    pts,
+                ));
             }
         });
 }

@@ -1,25 +1,31 @@
-//! Error against the reference over time, one series per run in this session: what the
-//! log-log relMSE plot draws. A small stand-in for the `converge` module's checkpoints (issue
-//! 4): a [`Checkpoint`] holds what one of those would (time, spp, the metrics), so the plot can
-//! switch to that module's records without changing shape.
+//! Error against the reference over time, one curve per run in this session: what the
+//! log-log relMSE plot draws. The records are the `converge` module's own ([`Curve`] of
+//! [`Checkpoint`]s, with its log-spaced schedule and its slope fit), so the viewer's plot and
+//! `bidirlab converge` measure the same thing the same way.
 
-use crate::metrics::ErrorMetrics;
+pub use crate::converge::Checkpoint;
+use crate::converge::{next_due, Curve};
 
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Checkpoint {
-    /// Seconds of rendering (paused time excluded).
-    pub elapsed: f64,
-    pub spp: u64,
-    pub metrics: ErrorMetrics,
+/// Checkpoints per decade of render time (the schedule of `converge::next_due`)…
+pub const PER_DECADE: usize = 16;
+/// …but no closer than this in seconds, so the first second is not all checkpoints.
+pub const MIN_SPACING: f64 = 0.2;
+
+/// Whether a run whose last checkpoint was at `last` seconds is due one at `elapsed`.
+pub fn is_due(last: Option<f64>, elapsed: f64) -> bool {
+    match last {
+        None => elapsed > 0.0,
+        Some(t) => elapsed >= next_due(t, PER_DECADE).max(t + MIN_SPACING),
+    }
 }
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct Run {
     /// Which render this is: the app's run counter, one per session restart.
     pub id: u64,
-    /// "mis max_depth=8": integrator and the parameters that differ from the defaults.
-    pub label: String,
-    pub points: Vec<Checkpoint>,
+    /// The curve; its label is "mis max_depth=8": integrator and the parameters that differ
+    /// from the defaults.
+    pub curve: Curve,
 }
 
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -27,37 +33,22 @@ pub struct RunLog {
     pub runs: Vec<Run>,
 }
 
-/// Checkpoints are spaced evenly in log time (a factor of this apart), so a long run adds few.
-pub const LOG_SPACING: f64 = 1.15;
-/// …but no closer than this in seconds, so the first second is not all checkpoints.
-pub const MIN_SPACING: f64 = 0.2;
-
 impl RunLog {
     /// Whether run `id` is due a checkpoint at `elapsed` seconds.
     pub fn due(&self, id: u64, elapsed: f64) -> bool {
-        match self
-            .runs
-            .iter()
-            .find(|r| r.id == id)
-            .and_then(|r| r.points.last())
-        {
-            None => elapsed > 0.0,
-            Some(last) => elapsed >= (last.elapsed * LOG_SPACING).max(last.elapsed + MIN_SPACING),
-        }
+        is_due(self.latest(id).map(|c| c.elapsed), elapsed)
     }
 
     pub fn add(&mut self, id: u64, label: &str, point: Checkpoint) {
         if let Some(run) = self.runs.iter_mut().find(|r| r.id == id) {
             // A checkpoint taken just before a restart may arrive late; keep time increasing.
-            if run.points.last().is_none_or(|l| point.elapsed > l.elapsed) {
-                run.points.push(point);
+            if run.curve.last().is_none_or(|l| point.elapsed > l.elapsed) {
+                run.curve.push(point);
             }
         } else {
-            self.runs.push(Run {
-                id,
-                label: label.to_string(),
-                points: vec![point],
-            });
+            let mut curve = Curve::new(label);
+            curve.push(point);
+            self.runs.push(Run { id, curve });
         }
     }
 
@@ -65,7 +56,7 @@ impl RunLog {
         self.runs
             .iter()
             .find(|r| r.id == id)
-            .and_then(|r| r.points.last())
+            .and_then(|r| r.curve.last())
     }
 
     pub fn clear(&mut self) {
@@ -77,50 +68,34 @@ impl RunLog {
 mod tests {
     use super::*;
 
+    fn at(elapsed: f64) -> Checkpoint {
+        Checkpoint {
+            elapsed,
+            spp: 1,
+            rel_mse: 1.0 / elapsed,
+            ..Default::default()
+        }
+    }
+
     #[test]
     fn checkpoints_are_log_spaced_per_run() {
-        let m = ErrorMetrics {
-            rmse: 1.0,
-            rel_mse: 1.0,
-            mape: 1.0,
-        };
         let mut log = RunLog::default();
         assert!(log.due(1, 0.1));
-        log.add(
-            1,
-            "mis",
-            Checkpoint {
-                elapsed: 0.1,
-                spp: 1,
-                metrics: m,
-            },
-        );
+        log.add(1, "mis", at(0.1));
         assert!(!log.due(1, 0.2));
         assert!(log.due(1, 0.31));
-        log.add(
-            1,
-            "mis",
-            Checkpoint {
-                elapsed: 10.0,
-                spp: 9,
-                metrics: m,
-            },
-        );
-        assert!(!log.due(1, 11.0) && log.due(1, 11.6));
-        log.add(
-            1,
-            "mis",
-            Checkpoint {
-                elapsed: 5.0,
-                spp: 4,
-                metrics: m,
-            },
-        );
+        log.add(1, "mis", at(10.0));
+        let next = next_due(10.0, PER_DECADE);
+        assert!(!log.due(1, next * 0.99) && log.due(1, next));
+        log.add(1, "mis", at(5.0));
         assert_eq!(
-            log.runs[0].points.len(),
+            log.runs[0].curve.checkpoints.len(),
             2,
             "late, out-of-order points are dropped"
         );
         assert!(log.due(2, 0.5));
+        // The converge module's fit runs on the viewer's records: relMSE ∝ 1/t has slope −1.
+        let slope = log.runs[0].curve.fit().unwrap().slope;
+        assert!((slope + 1.0).abs() < 1e-9, "{slope}");
     }
 }
