@@ -9,20 +9,39 @@ use egui_kittest::kittest::Queryable;
 use egui_kittest::Harness;
 use std::time::{Duration, Instant};
 
-fn harness() -> Harness<'static, ViewerApp> {
-    Harness::builder()
-        .with_size(egui::vec2(1200.0, 860.0))
-        .wgpu()
-        .build_eframe(|cc| {
-            ViewerApp::new(
-                cc,
-                ViewerOptions {
-                    fresh: true,
-                    ..Default::default()
-                },
-            )
-            .expect("the viewer starts on the built-in scene")
-        })
+/// The app in a headless harness, or `None` (with a notice) where no wgpu adapter exists, so
+/// that `cargo test --release` passes on a machine without Mesa's software Vulkan. CI installs
+/// it (`.ci/setup-viewer.sh`) and sets `BIDIRLAB_REQUIRE_GPU_TESTS=1`, which makes a missing
+/// adapter a failure instead: there these tests always run.
+fn harness() -> Option<Harness<'static, ViewerApp>> {
+    let build = || {
+        Harness::builder()
+            .with_size(egui::vec2(1200.0, 860.0))
+            .wgpu()
+            .build_eframe(|cc| {
+                ViewerApp::new(
+                    cc,
+                    ViewerOptions {
+                        fresh: true,
+                        ..Default::default()
+                    },
+                )
+                .expect("the viewer starts on the built-in scene")
+            })
+    };
+    if std::env::var_os("BIDIRLAB_REQUIRE_GPU_TESTS").is_some() {
+        return Some(build());
+    }
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(build)) {
+        Ok(h) => Some(h),
+        Err(_) => {
+            eprintln!(
+                "NOTICE: viewer UI test skipped: no wgpu adapter (run `bash .ci/setup-viewer.sh` \
+                 for Mesa's software Vulkan and set WGPU_BACKEND=vulkan)"
+            );
+            None
+        }
+    }
 }
 
 /// Steps frames (in real time: the renderer's rest timer and the render threads need it) until
@@ -59,7 +78,7 @@ fn param(app: &ViewerApp, key: &str) -> Option<String> {
 
 #[test]
 fn switching_integrator_and_moving_a_parameter_restart_the_session() {
-    let mut h = harness();
+    let Some(mut h) = harness() else { return };
     wait_for(&mut h, "a first frame", |a| a.frame.is_some());
     assert_eq!(h.state().renderer.main().settings().integrator, "mis");
 
@@ -104,7 +123,7 @@ fn switching_integrator_and_moving_a_parameter_restart_the_session() {
 
 #[test]
 fn picking_a_layer_and_a_grid_shows_the_strategies() {
-    let mut h = harness();
+    let Some(mut h) = harness() else { return };
     wait_for(&mut h, "a first full pass", |a| {
         a.frame.as_ref().is_some_and(|f| f.spp >= 2 && !f.preview)
     });
@@ -137,7 +156,7 @@ fn picking_a_layer_and_a_grid_shows_the_strategies() {
 fn screenshot_is_the_picture_shown_and_exr_the_linear_layer() {
     let dir = std::env::temp_dir().join(format!("bidirlab-ui-export-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
-    let mut h = harness();
+    let Some(mut h) = harness() else { return };
     h.state_mut().state.persisted.export_dir = dir.display().to_string();
     h.state_mut().state.persisted.exposure = 1.0;
     wait_for(&mut h, "a few passes", |a| {
@@ -209,7 +228,7 @@ fn screenshot_is_the_picture_shown_and_exr_the_linear_layer() {
 
 #[test]
 fn a_failed_scene_load_keeps_the_scene_and_says_why() {
-    let mut h = harness();
+    let Some(mut h) = harness() else { return };
     wait_for(&mut h, "a first frame", |a| a.frame.is_some());
     let run = h.state().renderer.main_run();
     h.state_mut().state.scene_field = "/nonexistent/broken.gltf".into();
@@ -230,7 +249,7 @@ fn a_failed_scene_load_keeps_the_scene_and_says_why() {
 
 #[test]
 fn comparison_gives_both_sides_equal_time_and_errors_against_a_pinned_reference() {
-    let mut h = harness();
+    let Some(mut h) = harness() else { return };
     wait_for(&mut h, "a few passes", |a| a.renderer.stats().spp >= 8);
     click(&mut h, "Reference");
     click(&mut h, "pin current render");
