@@ -8,6 +8,7 @@
 
 use crate::scene::Triangle;
 use glam::{UVec2, Vec3, Vec3A};
+use obvhs::cwbvh::node::CwBvhNode;
 use obvhs::cwbvh::CwBvh;
 use obvhs::ray::Ray;
 use obvhs::rt_triangle::RtTriangle;
@@ -28,6 +29,9 @@ pub struct Hit {
 
 pub struct Accel {
     bvh: CwBvh,
+    /// Each node's eight child boxes decoded to f32 (conservatively rounded), for the AVX2
+    /// node test: the same tree and traversal order, without unpacking bytes per visit.
+    wide: Vec<wide::WideNode>,
     /// Triangles in BVH leaf order, ready for Möller–Trumbore.
     tris: Vec<PackedTriangle>,
 }
@@ -98,6 +102,7 @@ impl Accel {
         if build_tris.is_empty() {
             return Accel {
                 bvh: CwBvh::default(),
+                wide: Vec::new(),
                 tris: Vec::new(),
             };
         }
@@ -113,7 +118,8 @@ impl Accel {
                 PackedTriangle::new(&RtTriangle::from(&build_tris[i as usize]), ids[i as usize])
             })
             .collect();
-        Accel { bvh, tris }
+        let wide = bvh.nodes.iter().map(wide::WideNode::decode).collect();
+        Accel { bvh, wide, tris }
     }
 
     pub fn triangle_count(&self) -> usize {
@@ -146,17 +152,55 @@ impl Accel {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     fn intersect_avx2(&self, origin: Vec3, dir: Vec3, t_max: f32, skip: u32) -> Option<Hit> {
-        self.intersect_impl(origin, dir, t_max, skip)
+        let setup = wide::RaySetup::new(origin, dir);
+        self.intersect_with(origin, dir, t_max, skip, |node, ray, oct| {
+            // A closure inside a `target_feature` function has its features: the call is safe.
+            wide::hit_mask(self.wide_node(node), node, &setup, ray.tmax, oct)
+        })
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     fn occluded_avx2(&self, origin: Vec3, dir: Vec3, t_max: f32, skip_a: u32, skip_b: u32) -> bool {
-        self.occluded_impl(origin, dir, t_max, skip_a, skip_b)
+        let setup = wide::RaySetup::new(origin, dir);
+        self.occluded_with(origin, dir, t_max, skip_a, skip_b, |node, ray, oct| {
+            // A closure inside a `target_feature` function has its features: the call is safe.
+            wide::hit_mask(self.wide_node(node), node, &setup, ray.tmax, oct)
+        })
+    }
+
+    /// The decoded twin of `node`, which must be an element of `self.bvh.nodes`.
+    #[inline(always)]
+    fn wide_node(&self, node: &CwBvhNode) -> &wide::WideNode {
+        let index = (node as *const CwBvhNode as usize - self.bvh.nodes.as_ptr() as usize)
+            / std::mem::size_of::<CwBvhNode>();
+        &self.wide[index]
     }
 
     #[inline(always)]
     fn intersect_impl(&self, origin: Vec3, dir: Vec3, t_max: f32, skip: u32) -> Option<Hit> {
+        self.intersect_with(origin, dir, t_max, skip, |node, ray, oct| {
+            node.intersect_ray(ray, oct)
+        })
+    }
+
+    #[inline(always)]
+    fn occluded_impl(&self, origin: Vec3, dir: Vec3, t_max: f32, skip_a: u32, skip_b: u32) -> bool {
+        self.occluded_with(origin, dir, t_max, skip_a, skip_b, |node, ray, oct| {
+            node.intersect_ray(ray, oct)
+        })
+    }
+
+    /// Closest hit, with `node_test(node, ray, octant)` giving a node's CWBVH hit mask.
+    #[inline(always)]
+    fn intersect_with(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        t_max: f32,
+        skip: u32,
+        node_test: impl Fn(&CwBvhNode, &Ray, u32) -> u32,
+    ) -> Option<Hit> {
         if self.tris.is_empty() {
             return None;
         }
@@ -169,7 +213,7 @@ impl Accel {
             self.bvh,
             node,
             state,
-            node.intersect_ray(&ray, state.oct_inv4),
+            node_test(node, &ray, state.oct_inv4),
             {
                 let tri = &self.tris[state.primitive_id as usize];
                 if tri.id != skip {
@@ -189,8 +233,17 @@ impl Accel {
         })
     }
 
+    /// Any hit, with `node_test` as in [`Accel::intersect_with`].
     #[inline(always)]
-    fn occluded_impl(&self, origin: Vec3, dir: Vec3, t_max: f32, skip_a: u32, skip_b: u32) -> bool {
+    fn occluded_with(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        t_max: f32,
+        skip_a: u32,
+        skip_b: u32,
+        node_test: impl Fn(&CwBvhNode, &Ray, u32) -> u32,
+    ) -> bool {
         if self.tris.is_empty() {
             return false;
         }
@@ -203,7 +256,7 @@ impl Accel {
                 self.bvh,
                 node,
                 state,
-                node.intersect_ray(&ray, state.oct_inv4),
+                node_test(node, &ray, state.oct_inv4),
                 {
                     let tri = &self.tris[state.primitive_id as usize];
                     if tri.id != skip_a && tri.id != skip_b && tri.intersect(&ray).is_some() {
@@ -224,6 +277,116 @@ impl Accel {
 /// included), which a progressive renderer recovers within its first seconds.
 fn build_params(_triangles: usize) -> BvhBuildParams {
     BvhBuildParams::slow_build()
+}
+
+/// Decoded CWBVH nodes and their 8-wide AVX2 box test. A CWBVH node (Ylitie et al. 2017)
+/// stores its children's boxes as bytes on a per-node power-of-two grid; obvhs's CPU test
+/// converts those bytes to floats at every visit, which was most of the traversal's
+/// instructions. Decoding them once, rounded outwards by an ulp so no box shrinks, leaves a
+/// node test of six subtractions, six multiplications and the slab comparisons for all eight
+/// children at once. The hit mask it returns is obvhs's, so traversal order is unchanged.
+mod wide {
+    use obvhs::cwbvh::node::CwBvhNode;
+
+    #[derive(Clone, Copy, Debug)]
+    #[repr(C, align(32))]
+    pub struct WideNode {
+        /// Per axis, the eight children's low and high planes.
+        lo: [[f32; 8]; 3],
+        hi: [[f32; 8]; 3],
+    }
+
+    impl WideNode {
+        pub fn decode(n: &CwBvhNode) -> Self {
+            let e = n.compute_extent();
+            let (p, e) = ([n.p.x, n.p.y, n.p.z], [e.x, e.y, e.z]);
+            let q_lo = [n.child_min_x, n.child_min_y, n.child_min_z];
+            let q_hi = [n.child_max_x, n.child_max_y, n.child_max_z];
+            let mut w = WideNode {
+                lo: [[0.0; 8]; 3],
+                hi: [[0.0; 8]; 3],
+            };
+            for a in 0..3 {
+                for c in 0..8 {
+                    w.lo[a][c] = (p[a] + e[a] * q_lo[a][c] as f32).next_down();
+                    w.hi[a][c] = (p[a] + e[a] * q_hi[a][c] as f32).next_up();
+                }
+            }
+            w
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    pub use x86::*;
+
+    #[cfg(target_arch = "x86_64")]
+    mod x86 {
+        use super::WideNode;
+        use glam::Vec3;
+        use obvhs::cwbvh::node::CwBvhNode;
+        use std::arch::x86_64::*;
+
+        /// A ray's origin and reciprocal direction, broadcast to eight lanes once per ray.
+        pub struct RaySetup {
+            origin: [f32; 3],
+            inv: [f32; 3],
+            negative: [bool; 3],
+        }
+
+        impl RaySetup {
+            #[inline(always)]
+            pub fn new(origin: Vec3, dir: Vec3) -> Self {
+                let inv = |d: f32| obvhs::ray::safe_inverse(d);
+                RaySetup {
+                    origin: origin.to_array(),
+                    inv: [inv(dir.x), inv(dir.y), inv(dir.z)],
+                    negative: [dir.x < 0.0, dir.y < 0.0, dir.z < 0.0],
+                }
+            }
+        }
+
+        /// The CWBVH hit mask of `node` (obvhs's encoding: internal children in the top byte,
+        /// leaf primitives in the low 24 bits) for boxes entered within (0, t_max).
+        #[target_feature(enable = "avx2,fma")]
+        #[inline]
+        pub fn hit_mask(
+            w: &WideNode,
+            node: &CwBvhNode,
+            r: &RaySetup,
+            t_max: f32,
+            oct_inv4: u32,
+        ) -> u32 {
+            let mut t_enter = _mm256_setzero_ps();
+            let mut t_exit = _mm256_set1_ps(t_max);
+            for a in 0..3 {
+                // SAFETY: WideNode is 32-byte aligned and each row is eight f32s.
+                let (lo, hi) = unsafe {
+                    (
+                        _mm256_load_ps(w.lo[a].as_ptr()),
+                        _mm256_load_ps(w.hi[a].as_ptr()),
+                    )
+                };
+                let (near, far) = if r.negative[a] { (hi, lo) } else { (lo, hi) };
+                let o = _mm256_set1_ps(r.origin[a]);
+                let inv = _mm256_set1_ps(r.inv[a]);
+                // (plane − o)·(1/d): subtraction then product, both monotonic, so a box
+                // thin as a wall keeps its entry before its exit.
+                t_enter = _mm256_max_ps(t_enter, _mm256_mul_ps(_mm256_sub_ps(near, o), inv));
+                t_exit = _mm256_min_ps(t_exit, _mm256_mul_ps(_mm256_sub_ps(far, o), inv));
+            }
+            let mut mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(t_enter, t_exit)) as u32;
+            let (child_bits8, bit_index8) = node.get_child_and_index_bits(oct_inv4);
+            let mut hits = 0u32;
+            while mask != 0 {
+                let j = mask.trailing_zeros() as u64;
+                mask &= mask - 1;
+                let child_bits = ((child_bits8 >> (j * 8)) & 0xff) as u32;
+                let bit_index = ((bit_index8 >> (j * 8)) & 0xff) as u32;
+                hits |= child_bits << bit_index;
+            }
+            hits
+        }
+    }
 }
 
 /// How far a ray origin is pushed off a surface at `p`: 16 ulps of its largest coordinate

@@ -159,10 +159,9 @@ pub fn render_pass(
                 }
             }
         }
-        band.passes += 1;
+        // Counted before the band's pass is, and while its lock is held, so statistics never
+        // show a pass whose samples and rays are not in the totals yet.
         let samples = (band.rows * width) as u64;
-        drop(band);
-        film.count_dropped(dropped);
         totals.samples.fetch_add(samples, Ordering::Relaxed);
         totals
             .closest_rays
@@ -170,6 +169,9 @@ pub fn render_pass(
         totals
             .shadow_rays
             .fetch_add(tracer.counts.shadow, Ordering::Relaxed);
+        film.count_dropped(dropped);
+        band.passes += 1;
+        drop(band);
     });
     completed.load(Ordering::Relaxed)
 }
