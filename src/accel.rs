@@ -15,6 +15,10 @@ use obvhs::rt_triangle::RtTriangle;
 use obvhs::BvhBuildParams;
 use std::time::Duration;
 
+/// The largest decoded-node array worth keeping (see `Accel::build`): a few MiB, about what
+/// stays in this machine's caches.
+const WIDE_NODES_MAX_BYTES: usize = 4 << 20;
+
 /// No triangle: used where a ray starts at the camera or at a punctual light.
 pub const NO_TRIANGLE: u32 = u32::MAX;
 
@@ -118,7 +122,15 @@ impl Accel {
                 PackedTriangle::new(&RtTriangle::from(&build_tris[i as usize]), ids[i as usize])
             })
             .collect();
-        let wide = bvh.nodes.iter().map(wide::WideNode::decode).collect();
+        // Decoded nodes are 192 bytes against the compressed 80: faster while they stay in
+        // cache (cornell-box: +7% samples/s), slower once they do not (a million triangles:
+        // −12% rays/s). Past this size the compressed nodes are tested directly.
+        let wide =
+            if bvh.nodes.len() * std::mem::size_of::<wide::WideNode>() <= WIDE_NODES_MAX_BYTES {
+                bvh.nodes.iter().map(wide::WideNode::decode).collect()
+            } else {
+                Vec::new()
+            };
         Accel { bvh, wide, tris }
     }
 
@@ -152,6 +164,9 @@ impl Accel {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     fn intersect_avx2(&self, origin: Vec3, dir: Vec3, t_max: f32, skip: u32) -> Option<Hit> {
+        if self.wide.is_empty() {
+            return self.intersect_impl(origin, dir, t_max, skip);
+        }
         let setup = wide::RaySetup::new(origin, dir);
         self.intersect_with(origin, dir, t_max, skip, |node, ray, oct| {
             // A closure inside a `target_feature` function has its features: the call is safe.
@@ -162,6 +177,9 @@ impl Accel {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     fn occluded_avx2(&self, origin: Vec3, dir: Vec3, t_max: f32, skip_a: u32, skip_b: u32) -> bool {
+        if self.wide.is_empty() {
+            return self.occluded_impl(origin, dir, t_max, skip_a, skip_b);
+        }
         let setup = wide::RaySetup::new(origin, dir);
         self.occluded_with(origin, dir, t_max, skip_a, skip_b, |node, ray, oct| {
             // A closure inside a `target_feature` function has its features: the call is safe.
@@ -457,6 +475,30 @@ mod tests {
         assert!(accel.occluded(o, d, 100.0, NO_TRIANGLE, NO_TRIANGLE));
         assert!(!accel.occluded(o, d, 100.0, 0, 1));
         assert!(!accel.occluded(o, d, 4.0, NO_TRIANGLE, NO_TRIANGLE));
+    }
+
+    /// The decoded-node AVX2 test and obvhs's compressed-node test find the same hits.
+    #[test]
+    fn decoded_and_compressed_node_tests_agree() {
+        let scene = crate::bench::height_field(40);
+        let accel = &scene.accel;
+        assert!(!accel.wide.is_empty());
+        let rays = crate::bench::random_rays(&scene, 20_000, 9);
+        let (mut hits, mut blocked) = (0, 0);
+        for r in &rays {
+            if r.shadow {
+                let a = accel.occluded(r.origin, r.dir, r.t_max, NO_TRIANGLE, NO_TRIANGLE);
+                let b = accel.occluded_impl(r.origin, r.dir, r.t_max, NO_TRIANGLE, NO_TRIANGLE);
+                assert_eq!(a, b);
+                blocked += a as u32;
+            } else {
+                let a = accel.intersect(r.origin, r.dir, r.t_max, NO_TRIANGLE);
+                let b = accel.intersect_impl(r.origin, r.dir, r.t_max, NO_TRIANGLE);
+                assert_eq!(a.map(|h| h.triangle), b.map(|h| h.triangle));
+                hits += a.is_some() as u32;
+            }
+        }
+        assert!(hits > 1000 && blocked > 1000, "{hits} {blocked}");
     }
 
     #[test]
