@@ -9,6 +9,14 @@ use serde_json::{json, Value};
 use std::path::PathBuf;
 use std::sync::Arc;
 
+/// The rotation (a quaternion, x y z w) that turns a node's −Z onto −Y: straight down.
+const LOOK_DOWN: [f32; 4] = [
+    -std::f32::consts::FRAC_1_SQRT_2,
+    0.0,
+    0.0,
+    std::f32::consts::FRAC_1_SQRT_2,
+];
+
 fn dir() -> PathBuf {
     let d = std::env::temp_dir().join(format!("bidirlab-loader-{}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
@@ -50,7 +58,7 @@ fn floor_scene(
         json!({ "name": "floor", "mesh": 0 }),
         // Camera 2 m above the floor (y = 1), looking down −y.
         json!({ "name": "camera", "camera": 0, "translation": [0.0, 1.0, 0.0],
-                "rotation": [-std::f32::consts::FRAC_1_SQRT_2, 0.0, 0.0, std::f32::consts::FRAC_1_SQRT_2] }),
+                "rotation": LOOK_DOWN }),
     ];
     let mut roots = vec![0, 2];
     for n in light_nodes.as_array().unwrap() {
@@ -149,16 +157,10 @@ fn point_light_irradiance() {
 #[test]
 fn spot_light_cone() {
     // Pointing down (−z of the node rotated onto −y); inner 0.2, outer 0.4 rad.
-    let q = [
-        -std::f32::consts::FRAC_1_SQRT_2,
-        0.0,
-        0.0,
-        std::f32::consts::FRAC_1_SQRT_2,
-    ];
     let p = floor_scene(
         "spot",
         json!([{ "type": "spot", "color": [1.0, 1.0, 1.0], "intensity": 3.0, "spot": { "innerConeAngle": 0.2, "outerConeAngle": 0.4 } }]),
-        json!([{ "translation": [0.0, 1.0, 0.0], "rotation": q, "extensions": { "KHR_lights_punctual": { "light": 0 } } }]),
+        json!([{ "translation": [0.0, 1.0, 0.0], "rotation": LOOK_DOWN, "extensions": { "KHR_lights_punctual": { "light": 0 } } }]),
         lambert(0.5),
         json!({}),
     );
@@ -189,16 +191,10 @@ fn spot_light_cone() {
 
 #[test]
 fn directional_light_irradiance() {
-    let q = [
-        -std::f32::consts::FRAC_1_SQRT_2,
-        0.0,
-        0.0,
-        std::f32::consts::FRAC_1_SQRT_2,
-    ];
     let p = floor_scene(
         "sun",
         json!([{ "type": "directional", "color": [1.0, 1.0, 1.0], "intensity": 3.0 }]),
-        json!([{ "rotation": q, "extensions": { "KHR_lights_punctual": { "light": 0 } } }]),
+        json!([{ "rotation": LOOK_DOWN, "extensions": { "KHR_lights_punctual": { "light": 0 } } }]),
         lambert(0.5),
         json!({}),
     );
