@@ -64,19 +64,32 @@ pub fn bench(o: &BenchOptions) -> Result<(), String> {
         "  {:<22} {:>13} {:>11} {:>11} {:>9}",
         "integrator", "M samples/s", "M rays/s", "rays/spp", "tracing"
     );
-    let mut mis_rate = 0.0;
-    for info in bidirlab::integrators::registry() {
+    // Each integrator with its default sampler; then `mis` again with the independent
+    // sampler, which is what the Mitsuba scene uses, for a like-for-like ratio.
+    let mut runs: Vec<(&str, Option<String>)> = bidirlab::integrators::registry()
+        .iter()
+        .map(|info| (info.name, o.sampler.clone()))
+        .collect();
+    if o.sampler.is_none() {
+        runs.push(("mis", Some("independent".into())));
+    }
+    let mut mis_rates: Vec<(String, f64)> = Vec::new();
+    for (name, sampler) in runs {
         let mut params = vec![("max_depth".to_string(), "8".to_string())];
-        if let Some(s) = &o.sampler {
+        if let Some(s) = &sampler {
             params.push(("sampler".into(), s.clone()));
         }
-        let f = measure_integrator(&scene, info.name, &params, (256, 256), o.seconds, o.repeats)?;
-        if info.name == "mis" {
-            mis_rate = f.samples_per_second;
+        let f = measure_integrator(&scene, name, &params, (256, 256), o.seconds, o.repeats)?;
+        let label = match &sampler {
+            Some(s) if o.sampler.is_none() => format!("{name} ({s})"),
+            _ => name.to_string(),
+        };
+        if name == "mis" {
+            mis_rates.push((label.clone(), f.samples_per_second));
         }
         println!(
             "  {:<22} {:>13.3} {:>11.2} {:>11.2} {:>8.0}%",
-            info.name,
+            label,
             f.samples_per_second * 1e-6,
             f.rays_per_second * 1e-6,
             f.rays_per_sample,
@@ -115,11 +128,18 @@ pub fn bench(o: &BenchOptions) -> Result<(), String> {
         for r in v["results"].as_array().into_iter().flatten() {
             let variant = r["variant"].as_str().unwrap_or("?");
             let rate = r["samples_per_second"].as_f64().unwrap_or(0.0);
+            let ratios: Vec<String> = mis_rates
+                .iter()
+                .map(|(label, mis)| {
+                    let ratio = if rate > 0.0 { mis / rate } else { 0.0 };
+                    format!("{label} / this = {ratio:.2}")
+                })
+                .collect();
             println!(
-                "  {:<22} {:>13.3} M samples/s   bidirlab mis / this = {:.2}",
+                "  {:<22} {:>13.3} M samples/s   {}",
                 variant,
                 rate * 1e-6,
-                if rate > 0.0 { mis_rate / rate } else { 0.0 }
+                ratios.join(", ")
             );
         }
         let _ = std::fs::remove_file(&json);

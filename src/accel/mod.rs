@@ -1,0 +1,457 @@
+//! Closest-hit and shadow (any-hit) queries over an obvhs compressed wide BVH (CWBVH,
+//! Ylitie et al. 2017), built in parallel with PLOC.
+//!
+//! obvhs builds the tree; the traversal (`traverse.rs`) is that paper's loop with the leaf
+//! primitives of a node tested eight at a time (`triangles.rs`), and, while the tree is small
+//! enough to stay in cache, child boxes decoded to floats once (`wide_node.rs`).
+//!
+//! Robustness without light leaks or acne: rays leave a surface from a point pushed off along
+//! the geometric normal by a few ulps of its magnitude ([`offset_origin`]), and every query skips
+//! the triangle it starts on (a flat triangle can never be hit again by a ray leaving it); shadow
+//! rays also skip the triangle they end on, so no end-point offset is needed.
+
+mod traverse;
+mod triangles;
+mod wide_node;
+
+use crate::scene::Triangle;
+use glam::{Vec3, Vec3A};
+use obvhs::cwbvh::node::CwBvhNode;
+use obvhs::cwbvh::CwBvh;
+use obvhs::ray::Ray;
+use obvhs::BvhBuildParams;
+use std::time::Duration;
+use traverse::{octant_inv4, traverse};
+use triangles::{TriangleBlock, LANES};
+use wide_node::WideNode;
+
+/// The largest decoded-node array worth keeping (see `Accel::build`): a few MiB, about what
+/// stays in this machine's caches.
+const WIDE_NODES_MAX_BYTES: usize = 4 << 20;
+
+/// No triangle: used where a ray starts at the camera or at a punctual light.
+pub const NO_TRIANGLE: u32 = u32::MAX;
+
+#[derive(Clone, Copy, Debug)]
+pub struct Hit {
+    pub t: f32,
+    pub triangle: u32,
+    /// Barycentric weights of vertices 1 and 2 (vertex 0 gets 1 − b1 − b2).
+    pub b1: f32,
+    pub b2: f32,
+}
+
+pub struct Accel {
+    nodes: Vec<CwBvhNode>,
+    /// Each node's eight child boxes decoded to f32 (conservatively rounded), for the AVX2
+    /// node test: the same tree and traversal order, without unpacking bytes per visit.
+    wide: Vec<WideNode>,
+    /// Each node's leaf primitives, eight to a block: the primitive at offset k of node n
+    /// (bit k of its hit mask) is lane k % 8 of block `first_block[n] + k / 8`.
+    blocks: Vec<TriangleBlock>,
+    first_block: Vec<u32>,
+    triangles: usize,
+}
+
+impl Accel {
+    /// Builds over every triangle with a non-zero, finite area (degenerate ones cannot be hit).
+    pub fn build(triangles: &[Triangle]) -> Self {
+        let mut ids: Vec<u32> = Vec::with_capacity(triangles.len());
+        let mut build_tris = Vec::with_capacity(triangles.len());
+        for (i, t) in triangles.iter().enumerate() {
+            let a = t.area();
+            if a > 0.0 && a.is_finite() && t.p.iter().all(|p| p.is_finite()) {
+                ids.push(i as u32);
+                build_tris.push(obvhs::triangle::Triangle {
+                    v0: t.p[0].into(),
+                    v1: t.p[1].into(),
+                    v2: t.p[2].into(),
+                });
+            }
+        }
+        if build_tris.is_empty() {
+            return Accel {
+                nodes: Vec::new(),
+                wide: Vec::new(),
+                blocks: Vec::new(),
+                first_block: Vec::new(),
+                triangles: 0,
+            };
+        }
+        let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(
+            &build_tris,
+            build_params(build_tris.len()),
+            &mut Duration::default(),
+        );
+        let (blocks, first_block) = leaf_blocks(&bvh, |i| {
+            let t = &build_tris[i as usize];
+            ([t.v0.into(), t.v1.into(), t.v2.into()], ids[i as usize])
+        });
+        // Decoded nodes are 192 bytes against the compressed 80: faster while they stay in
+        // cache (cornell-box: +7% samples/s), slower once they do not (a million triangles:
+        // −12% rays/s). Past this size the compressed nodes are tested directly.
+        let wide = if bvh.nodes.len() * std::mem::size_of::<WideNode>() <= WIDE_NODES_MAX_BYTES {
+            bvh.nodes.iter().map(WideNode::decode).collect()
+        } else {
+            Vec::new()
+        };
+        Accel {
+            nodes: bvh.nodes,
+            wide,
+            blocks,
+            first_block,
+            triangles: build_tris.len(),
+        }
+    }
+
+    /// Triangles in the tree (the scene's, less the degenerate ones).
+    pub fn triangle_count(&self) -> usize {
+        self.triangles
+    }
+
+    /// The closest hit along `origin + t·dir`, t in (0, t_max), ignoring triangle `skip`.
+    #[inline]
+    pub fn intersect(&self, origin: Vec3, dir: Vec3, t_max: f32, skip: u32) -> Option<Hit> {
+        self.query::<false>(origin, dir, t_max, [skip, NO_TRIANGLE])
+    }
+
+    /// True when something blocks `origin + t·dir` for t in (0, t_max), ignoring the triangles
+    /// the segment starts and ends on.
+    #[inline]
+    pub fn occluded(&self, origin: Vec3, dir: Vec3, t_max: f32, skip_a: u32, skip_b: u32) -> bool {
+        self.query::<true>(origin, dir, t_max, [skip_a, skip_b])
+            .is_some()
+    }
+
+    /// The nearest hit (or with `ANY`, the first found) ignoring the triangles in `skip`.
+    #[inline(always)]
+    fn query<const ANY: bool>(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        t_max: f32,
+        skip: [u32; 2],
+    ) -> Option<Hit> {
+        #[cfg(target_arch = "x86_64")]
+        if crate::simd::has_avx2_fma() {
+            // SAFETY: the processor has AVX2 and FMA (checked just above).
+            return unsafe { self.query_avx2::<ANY>(origin, dir, t_max, skip) };
+        }
+        self.query_portable::<ANY>(origin, dir, t_max, skip)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn query_avx2<const ANY: bool>(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        t_max: f32,
+        skip: [u32; 2],
+    ) -> Option<Hit> {
+        // SAFETY: this function runs only where the processor has AVX2 and FMA.
+        let blocks = unsafe { triangles::x86::Avx2Blocks::new(origin, dir, skip) };
+        if self.wide.is_empty() {
+            self.query_with::<ANY>(dir, t_max, &CompressedNodes::new(origin, dir), &blocks)
+        } else {
+            // SAFETY: as above.
+            let nodes = unsafe { wide_node::DecodedNodes::new(&self.wide, origin, dir) };
+            self.query_with::<ANY>(dir, t_max, &nodes, &blocks)
+        }
+    }
+
+    /// The query with obvhs's compressed-node test and the portable triangle test: the path
+    /// for processors without AVX2, and the baseline the fast path is tested against.
+    fn query_portable<const ANY: bool>(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        t_max: f32,
+        skip: [u32; 2],
+    ) -> Option<Hit> {
+        let blocks = PortableBlocks { origin, dir, skip };
+        self.query_with::<ANY>(dir, t_max, &CompressedNodes::new(origin, dir), &blocks)
+    }
+
+    /// The traversal with a node test and a triangle-block test.
+    #[inline(always)]
+    fn query_with<const ANY: bool>(
+        &self,
+        dir: Vec3,
+        t_max: f32,
+        nodes: &impl NodeTest,
+        blocks: &impl BlockTest,
+    ) -> Option<Hit> {
+        let oct = octant_inv4(dir);
+        let mut t = t_max;
+        let mut best: Option<Hit> = None;
+        traverse(
+            &self.nodes,
+            oct,
+            &mut t,
+            |index, node, t| nodes.hit_mask(index, node, t, oct),
+            |index, _, mask, t| {
+                for (block, lanes) in self.node_blocks(index, mask) {
+                    if let Some(h) = blocks.nearest::<ANY>(block, lanes, *t) {
+                        *t = h.t;
+                        best = Some(Hit {
+                            t: h.t,
+                            triangle: block.id[h.lane],
+                            b1: h.b1,
+                            b2: h.b2,
+                        });
+                        if ANY {
+                            return true;
+                        }
+                    }
+                }
+                false
+            },
+        );
+        best
+    }
+
+    /// The blocks of node `index` that `mask` (its hit mask's 24 primitive bits) selects,
+    /// each with its eight bits of that mask.
+    #[inline(always)]
+    fn node_blocks(
+        &self,
+        index: usize,
+        mask: u32,
+    ) -> impl Iterator<Item = (&TriangleBlock, u32)> + '_ {
+        let first = self.first_block[index] as usize;
+        (0..3).filter_map(move |k| {
+            let lanes = (mask >> (k * LANES)) & 0xff;
+            (lanes != 0).then(|| (&self.blocks[first + k], lanes))
+        })
+    }
+}
+
+/// A node test: the CWBVH hit mask of node `index` (obvhs's encoding: internal children in
+/// the top byte, leaf primitives in the low 24 bits) for boxes entered before `t_max`.
+trait NodeTest {
+    fn hit_mask(&self, index: usize, node: &CwBvhNode, t_max: f32, oct_inv4: u32) -> u32;
+}
+
+/// A triangle-block test: the nearest hit in (0, t_max) among a block's `lanes` (with `ANY`,
+/// the lowest lane hit).
+trait BlockTest {
+    fn nearest<const ANY: bool>(
+        &self,
+        block: &TriangleBlock,
+        lanes: u32,
+        t_max: f32,
+    ) -> Option<triangles::LaneHit>;
+}
+
+/// obvhs's test on the compressed boxes.
+struct CompressedNodes(Ray);
+
+impl CompressedNodes {
+    #[inline(always)]
+    fn new(origin: Vec3, dir: Vec3) -> Self {
+        CompressedNodes(Ray::new(
+            Vec3A::from(origin),
+            Vec3A::from(dir),
+            0.0,
+            f32::INFINITY,
+        ))
+    }
+}
+
+impl NodeTest for CompressedNodes {
+    #[inline(always)]
+    fn hit_mask(&self, _: usize, node: &CwBvhNode, t_max: f32, oct_inv4: u32) -> u32 {
+        let mut ray = self.0;
+        ray.tmax = t_max;
+        node.intersect_ray(&ray, oct_inv4)
+    }
+}
+
+/// The portable block test, skipping the triangles in `skip`.
+struct PortableBlocks {
+    origin: Vec3,
+    dir: Vec3,
+    skip: [u32; 2],
+}
+
+impl BlockTest for PortableBlocks {
+    #[inline(always)]
+    fn nearest<const ANY: bool>(
+        &self,
+        block: &TriangleBlock,
+        lanes: u32,
+        t_max: f32,
+    ) -> Option<triangles::LaneHit> {
+        triangles::closest_in_block::<ANY>(block, lanes, self.origin, self.dir, t_max, self.skip)
+    }
+}
+
+/// Lays each node's leaf primitives out in blocks of eight (see [`Accel::blocks`]).
+/// `triangle(i)` gives build triangle i's vertices and scene index.
+fn leaf_blocks(
+    bvh: &CwBvh,
+    triangle: impl Fn(u32) -> ([Vec3; 3], u32),
+) -> (Vec<TriangleBlock>, Vec<u32>) {
+    let mut blocks = Vec::new();
+    let mut first_block = Vec::with_capacity(bvh.nodes.len());
+    for node in &bvh.nodes {
+        first_block.push(blocks.len() as u32);
+        // A leaf child's meta byte is its unary primitive count (bits 5–7) over its offset
+        // among the node's primitives (bits 0–4); internal children are flagged in `imask`.
+        let count = (0..8)
+            .filter(|&slot| node.imask & (1 << slot) == 0)
+            .map(|slot| {
+                let meta = node.child_meta[slot] as u32;
+                (meta & 0x1f) + (meta >> 5).count_ones()
+            })
+            .filter(|&end| end > 0)
+            .max()
+            .unwrap_or(0) as usize;
+        let start = blocks.len();
+        blocks.resize(start + count.div_ceil(LANES), TriangleBlock::default());
+        for k in 0..count {
+            let i = bvh.primitive_indices[node.primitive_base_idx as usize + k];
+            let (p, id) = triangle(i);
+            blocks[start + k / LANES].set(k % LANES, p, id);
+        }
+    }
+    (blocks, first_block)
+}
+
+/// obvhs's "slow" preset: spatial pre-splits of large triangles (the Cornell box's walls are
+/// two triangles each) and a wider PLOC search. Measured against "medium": 7% fewer
+/// instructions per sample on cornell-box, 20% more rays/s on a million-triangle height field,
+/// for a 1.5× longer build (2.4 s instead of 1.6 s at a million triangles, scene set-up
+/// included), which a progressive renderer recovers within its first seconds.
+fn build_params(_triangles: usize) -> BvhBuildParams {
+    BvhBuildParams::slow_build()
+}
+
+/// How far a ray origin is pushed off a surface at `p`: 16 ulps of its largest coordinate
+/// (about 4× pbrt-v4's γ₇ bound on the barycentric hit point's error), plus a floor for points
+/// at the origin.
+#[inline]
+pub fn surface_offset(p: Vec3) -> f32 {
+    p.abs().max_element() * 1e-6 + 1e-9
+}
+
+/// Pushes a surface point off the surface, to the side of `n_geometric` that `dir` leaves
+/// towards, by a few ulps of the point's largest coordinate: enough to clear the rounding error
+/// of the barycentric hit point (pbrt-v4 §6.8.6 bounds it by γ₇ Σ|bᵢpᵢ|), and so small that
+/// no light can leak through a corner where two walls meet.
+#[inline]
+pub fn offset_origin(p: Vec3, n_geometric: Vec3, dir: Vec3) -> Vec3 {
+    let eps = surface_offset(p);
+    let n = if n_geometric.dot(dir) < 0.0 {
+        -n_geometric
+    } else {
+        n_geometric
+    };
+    p + n * eps
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Vec2;
+
+    fn tri(p: [Vec3; 3]) -> Triangle {
+        Triangle {
+            p,
+            n: [Vec3::Z; 3],
+            uv: [Vec2::ZERO; 3],
+            material: 0,
+        }
+    }
+
+    #[test]
+    fn barycentrics_reconstruct_the_hit_point() {
+        let tris = vec![
+            tri([
+                Vec3::new(-1.0, -1.0, 0.0),
+                Vec3::new(2.0, -1.0, 0.0),
+                Vec3::new(-1.0, 3.0, 0.0),
+            ]),
+            tri([
+                Vec3::new(-1.0, -1.0, -2.0),
+                Vec3::new(2.0, -1.0, -2.0),
+                Vec3::new(-1.0, 3.0, -2.0),
+            ]),
+            // Degenerate: skipped by the build, never hit.
+            tri([Vec3::ZERO, Vec3::ZERO, Vec3::X]),
+        ];
+        let accel = Accel::build(&tris);
+        assert_eq!(accel.triangle_count(), 2);
+        let o = Vec3::new(0.1, 0.2, 5.0);
+        let d = Vec3::new(0.01, 0.02, -1.0).normalize();
+        let h = accel.intersect(o, d, f32::INFINITY, NO_TRIANGLE).unwrap();
+        assert_eq!(h.triangle, 0);
+        let t = &tris[0];
+        let p = t.p[0] * (1.0 - h.b1 - h.b2) + t.p[1] * h.b1 + t.p[2] * h.b2;
+        assert!((p - (o + d * h.t)).length() < 1e-5);
+        // Skipping the first surface finds the second; both are behind a blocker test.
+        let h2 = accel.intersect(o, d, f32::INFINITY, 0).unwrap();
+        assert_eq!(h2.triangle, 1);
+        assert!(accel.occluded(o, d, 100.0, NO_TRIANGLE, NO_TRIANGLE));
+        assert!(!accel.occluded(o, d, 100.0, 0, 1));
+        assert!(!accel.occluded(o, d, 4.0, NO_TRIANGLE, NO_TRIANGLE));
+    }
+
+    /// The fast paths (AVX2 triangle blocks under decoded or compressed nodes) and the
+    /// portable one (obvhs's compressed-node test, one lane at a time) find the same hits, to
+    /// the bit, and the nearest one, as testing every triangle finds it.
+    #[test]
+    fn fast_portable_and_brute_force_queries_agree() {
+        let scene = crate::bench::height_field(40);
+        let mut compressed = Accel::build(&scene.triangles);
+        compressed.wide.clear();
+        assert!(!scene.accel.wide.is_empty());
+        let rays = crate::bench::random_rays(&scene, 10_000, 9);
+        let brute_force = |o: Vec3, d: Vec3, t_max: f32| {
+            let mut nearest = t_max;
+            for (i, t) in scene.triangles.iter().enumerate() {
+                let mut block = TriangleBlock::default();
+                block.set(0, t.p, i as u32);
+                if let Some(h) =
+                    triangles::closest_in_block::<false>(&block, 1, o, d, nearest, [NO_TRIANGLE; 2])
+                {
+                    nearest = h.t;
+                }
+            }
+            (nearest < t_max).then_some(nearest)
+        };
+        for accel in [&scene.accel, &compressed] {
+            let (mut hits, mut blocked) = (0, 0);
+            for r in &rays {
+                let (o, d) = (r.origin, r.dir);
+                if r.shadow {
+                    let a = accel.occluded(o, d, r.t_max, NO_TRIANGLE, NO_TRIANGLE);
+                    let b = accel
+                        .query_portable::<true>(o, d, r.t_max, [NO_TRIANGLE; 2])
+                        .is_some();
+                    assert_eq!(a, b);
+                    assert_eq!(a, brute_force(o, d, r.t_max).is_some());
+                    blocked += a as u32;
+                } else {
+                    let a = accel.intersect(o, d, r.t_max, NO_TRIANGLE);
+                    let b = accel.query_portable::<false>(o, d, r.t_max, [NO_TRIANGLE; 2]);
+                    let key = |h: Option<Hit>| h.map(|h| (h.triangle, h.t, h.b1, h.b2));
+                    assert_eq!(key(a), key(b));
+                    assert_eq!(a.map(|h| h.t), brute_force(o, d, r.t_max));
+                    hits += a.is_some() as u32;
+                }
+            }
+            assert!(hits > 1000 && blocked > 1000, "{hits} {blocked}");
+        }
+    }
+
+    #[test]
+    fn empty_scene_has_no_hits() {
+        let accel = Accel::build(&[]);
+        assert!(accel
+            .intersect(Vec3::ZERO, Vec3::Z, 1e9, NO_TRIANGLE)
+            .is_none());
+        assert!(!accel.occluded(Vec3::ZERO, Vec3::Z, 1e9, NO_TRIANGLE, NO_TRIANGLE));
+    }
+}

@@ -1,0 +1,428 @@
+//! Triangles stored eight to a block (structure of arrays) and tested eight at a time.
+//!
+//! A CWBVH node's leaf children own up to 24 consecutive primitives (Ylitie et al. 2017, §3),
+//! and a node visit reports which of them the ray's box test let through as a 24-bit mask.
+//! Each node's primitives are therefore laid out in blocks of eight lanes, so one visit costs
+//! at most three 8-wide Möller–Trumbore tests instead of a loop over triangles.
+//!
+//! The portable test ([`closest_in_block`]) and the AVX2 one (`x86`) do the
+//! same IEEE operations in the same order (no fused multiply-adds), so both find the same hits,
+//! and ties in distance go to the lowest lane in both.
+
+use glam::Vec3;
+
+/// Lanes per block.
+pub const LANES: usize = 8;
+
+/// Eight triangles in the layout of Möller–Trumbore ("Fast, Minimum Storage Ray/Triangle
+/// Intersection", 1997), as madmann91's `bvh` and obvhs's `RtTriangle` keep them: a vertex,
+/// two edges and their cross product. Unused lanes are all zeros, which no ray can hit.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(32))]
+pub struct TriangleBlock {
+    v0: [[f32; LANES]; 3],
+    /// v0 − v1
+    e1: [[f32; LANES]; 3],
+    /// v2 − v0
+    e2: [[f32; LANES]; 3],
+    /// e1 × e2 (minus the geometric normal, unnormalised)
+    ng: [[f32; LANES]; 3],
+    /// Scene triangle index of each lane.
+    pub id: [u32; LANES],
+}
+
+impl Default for TriangleBlock {
+    fn default() -> Self {
+        TriangleBlock {
+            v0: [[0.0; LANES]; 3],
+            e1: [[0.0; LANES]; 3],
+            e2: [[0.0; LANES]; 3],
+            ng: [[0.0; LANES]; 3],
+            id: [u32::MAX; LANES],
+        }
+    }
+}
+
+/// A hit inside a block: the lane, the distance and the barycentric weights of vertices 1
+/// and 2.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LaneHit {
+    pub lane: usize,
+    pub t: f32,
+    pub b1: f32,
+    pub b2: f32,
+}
+
+impl TriangleBlock {
+    /// Stores triangle `p` (scene index `id`) in `lane`.
+    pub fn set(&mut self, lane: usize, p: [Vec3; 3], id: u32) {
+        let e1 = p[0] - p[1];
+        let e2 = p[2] - p[0];
+        let ng = e1.cross(e2);
+        for a in 0..3 {
+            self.v0[a][lane] = p[0][a];
+            self.e1[a][lane] = e1[a];
+            self.e2[a][lane] = e2[a];
+            self.ng[a][lane] = ng[a];
+        }
+        self.id[lane] = id;
+    }
+
+    /// Möller–Trumbore on one lane: the distance and barycentrics of a hit in front of the
+    /// origin (t > 0), before any t_max or lane mask.
+    #[inline(always)]
+    fn lane(&self, lane: usize, o: Vec3, d: Vec3) -> Option<(f32, f32, f32)> {
+        let at = |m: &[[f32; LANES]; 3]| Vec3::new(m[0][lane], m[1][lane], m[2][lane]);
+        let (v0, e1, e2, ng) = (at(&self.v0), at(&self.e1), at(&self.e2), at(&self.ng));
+        let c = v0 - o;
+        let r = cross(d, c);
+        let inv_det = 1.0 / dot(ng, d);
+        let u = dot(r, e2) * inv_det;
+        let v = dot(r, e1) * inv_det;
+        let w = 1.0 - u - v;
+        // One sign test for all three (a −0.0 counts as outside, as in obvhs).
+        let outside = (u.to_bits() | v.to_bits() | w.to_bits()) & 0x8000_0000 != 0;
+        if outside || inv_det == 0.0 || !inv_det.is_finite() {
+            return None;
+        }
+        let t = dot(ng, c) * inv_det;
+        (t > 0.0).then_some((t, u, v))
+    }
+}
+
+/// Dot and cross products spelled out, in the order the 8-wide test evaluates them.
+#[inline(always)]
+fn dot(a: Vec3, b: Vec3) -> f32 {
+    a.x * b.x + a.y * b.y + a.z * b.z
+}
+
+#[inline(always)]
+fn cross(a: Vec3, b: Vec3) -> Vec3 {
+    Vec3::new(
+        a.y * b.z - a.z * b.y,
+        a.z * b.x - a.x * b.z,
+        a.x * b.y - a.y * b.x,
+    )
+}
+
+/// The nearest hit in (0, t_max) among the lanes in `lanes` whose triangle is in neither
+/// `skip` (the triangles a ray starts and ends on); with `ANY`, the lowest lane hit.
+#[inline(always)]
+pub fn closest_in_block<const ANY: bool>(
+    block: &TriangleBlock,
+    lanes: u32,
+    o: Vec3,
+    d: Vec3,
+    t_max: f32,
+    skip: [u32; 2],
+) -> Option<LaneHit> {
+    let mut best: Option<LaneHit> = None;
+    let mut limit = t_max;
+    for lane in BitLanes(lanes) {
+        if skip.contains(&block.id[lane]) {
+            continue;
+        }
+        if let Some((t, b1, b2)) = block.lane(lane, o, d) {
+            if t < limit {
+                limit = t;
+                best = Some(LaneHit { lane, t, b1, b2 });
+                if ANY {
+                    break;
+                }
+            }
+        }
+    }
+    best
+}
+
+/// The set bits of a mask, lowest first.
+struct BitLanes(u32);
+
+impl Iterator for BitLanes {
+    type Item = usize;
+    #[inline(always)]
+    fn next(&mut self) -> Option<usize> {
+        (self.0 != 0).then(|| {
+            let lane = self.0.trailing_zeros() as usize;
+            self.0 &= self.0 - 1;
+            lane
+        })
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+pub mod x86 {
+    //! The block tests with AVX2: the portable arithmetic, eight lanes per instruction.
+    //!
+    //! Every function here is `unsafe` for one reason: the processor must have AVX2 and FMA.
+    //! They are `inline(always)` rather than `target_feature` so that they melt into the
+    //! AVX2 query that calls them (a `target_feature` function cannot be forced inline).
+
+    use super::{LaneHit, TriangleBlock, LANES};
+    use glam::Vec3;
+    use std::arch::x86_64::*;
+
+    /// A ray's origin and direction broadcast to eight lanes, once per query.
+    pub struct RayLanes {
+        o: [__m256; 3],
+        d: [__m256; 3],
+    }
+
+    impl RayLanes {
+        /// # Safety
+        /// The processor must have AVX2 and FMA.
+        #[inline(always)]
+        pub unsafe fn new(o: Vec3, d: Vec3) -> Self {
+            RayLanes {
+                o: [
+                    _mm256_set1_ps(o.x),
+                    _mm256_set1_ps(o.y),
+                    _mm256_set1_ps(o.z),
+                ],
+                d: [
+                    _mm256_set1_ps(d.x),
+                    _mm256_set1_ps(d.y),
+                    _mm256_set1_ps(d.z),
+                ],
+            }
+        }
+    }
+
+    #[inline(always)]
+    unsafe fn load(m: &[[f32; LANES]; 3]) -> [__m256; 3] {
+        // A TriangleBlock is 32-byte aligned and each row is eight f32s at a multiple of 32
+        // bytes from its start.
+        [
+            _mm256_load_ps(m[0].as_ptr()),
+            _mm256_load_ps(m[1].as_ptr()),
+            _mm256_load_ps(m[2].as_ptr()),
+        ]
+    }
+
+    #[inline(always)]
+    unsafe fn dot(a: &[__m256; 3], b: &[__m256; 3]) -> __m256 {
+        _mm256_add_ps(
+            _mm256_add_ps(_mm256_mul_ps(a[0], b[0]), _mm256_mul_ps(a[1], b[1])),
+            _mm256_mul_ps(a[2], b[2]),
+        )
+    }
+
+    #[inline(always)]
+    unsafe fn cross(a: &[__m256; 3], b: &[__m256; 3]) -> [__m256; 3] {
+        let m = |i: usize, j: usize| _mm256_mul_ps(a[i], b[j]);
+        [
+            _mm256_sub_ps(m(1, 2), m(2, 1)),
+            _mm256_sub_ps(m(2, 0), m(0, 2)),
+            _mm256_sub_ps(m(0, 1), m(1, 0)),
+        ]
+    }
+
+    /// Möller–Trumbore on all eight lanes: the mask of lanes hit in (0, t_max), their
+    /// distances and barycentrics.
+    #[inline(always)]
+    unsafe fn hits(b: &TriangleBlock, r: &RayLanes, t_max: f32) -> (u32, __m256, __m256, __m256) {
+        let v0 = load(&b.v0);
+        let c = [
+            _mm256_sub_ps(v0[0], r.o[0]),
+            _mm256_sub_ps(v0[1], r.o[1]),
+            _mm256_sub_ps(v0[2], r.o[2]),
+        ];
+        let rr = cross(&r.d, &c);
+        let ng = load(&b.ng);
+        let inv_det = _mm256_div_ps(_mm256_set1_ps(1.0), dot(&ng, &r.d));
+        let u = _mm256_mul_ps(dot(&rr, &load(&b.e2)), inv_det);
+        let v = _mm256_mul_ps(dot(&rr, &load(&b.e1)), inv_det);
+        let w = _mm256_sub_ps(_mm256_sub_ps(_mm256_set1_ps(1.0), u), v);
+        let t = _mm256_mul_ps(dot(&ng, &c), inv_det);
+        let outside = _mm256_movemask_ps(_mm256_or_ps(_mm256_or_ps(u, v), w)) as u32;
+        let abs = _mm256_andnot_ps(_mm256_set1_ps(-0.0), inv_det);
+        let finite = _mm256_cmp_ps::<_CMP_LT_OQ>(abs, _mm256_set1_ps(f32::INFINITY));
+        let nonzero = _mm256_cmp_ps::<_CMP_NEQ_OQ>(inv_det, _mm256_setzero_ps());
+        let in_front = _mm256_cmp_ps::<_CMP_GT_OQ>(t, _mm256_setzero_ps());
+        let in_range = _mm256_cmp_ps::<_CMP_LT_OQ>(t, _mm256_set1_ps(t_max));
+        let ok = _mm256_and_ps(
+            _mm256_and_ps(finite, nonzero),
+            _mm256_and_ps(in_front, in_range),
+        );
+        let mask = _mm256_movemask_ps(ok) as u32 & !outside;
+        (mask, t, u, v)
+    }
+
+    /// Lanes whose triangle is `id`.
+    #[inline(always)]
+    unsafe fn lanes_of(b: &TriangleBlock, id: u32) -> u32 {
+        // `id` is eight u32s at a multiple of 32 bytes from the aligned block start.
+        let ids = _mm256_load_si256(b.id.as_ptr() as *const __m256i);
+        let eq = _mm256_cmpeq_epi32(ids, _mm256_set1_epi32(id as i32));
+        _mm256_movemask_ps(_mm256_castsi256_ps(eq)) as u32
+    }
+
+    /// The AVX2 block test of a query, skipping the triangles in `skip`.
+    pub struct Avx2Blocks {
+        lanes: RayLanes,
+        skip: [u32; 2],
+    }
+
+    impl Avx2Blocks {
+        /// # Safety
+        /// The processor must have AVX2 and FMA.
+        #[inline(always)]
+        pub unsafe fn new(o: Vec3, d: Vec3, skip: [u32; 2]) -> Self {
+            Avx2Blocks {
+                lanes: RayLanes::new(o, d),
+                skip,
+            }
+        }
+    }
+
+    impl crate::accel::BlockTest for Avx2Blocks {
+        #[inline(always)]
+        fn nearest<const ANY: bool>(
+            &self,
+            block: &TriangleBlock,
+            lanes: u32,
+            t_max: f32,
+        ) -> Option<LaneHit> {
+            // SAFETY: an Avx2Blocks exists only where the processor has AVX2 and FMA (`new`).
+            unsafe { closest_in_block::<ANY>(block, lanes, &self.lanes, t_max, self.skip) }
+        }
+    }
+
+    /// [`super::closest_in_block`] with AVX2.
+    #[inline(always)]
+    pub unsafe fn closest_in_block<const ANY: bool>(
+        b: &TriangleBlock,
+        lanes: u32,
+        r: &RayLanes,
+        t_max: f32,
+        skip: [u32; 2],
+    ) -> Option<LaneHit> {
+        let (mask, t, u, v) = hits(b, r, t_max);
+        let mask = mask & lanes & !(lanes_of(b, skip[0]) | lanes_of(b, skip[1]));
+        if mask == 0 {
+            return None;
+        }
+        let mut ts = [0.0f32; LANES];
+        _mm256_storeu_ps(ts.as_mut_ptr(), t);
+        // The nearest lane, ties to the lowest: the portable loop's order.
+        let lane = if ANY {
+            mask.trailing_zeros() as usize
+        } else {
+            super::BitLanes(mask)
+                .reduce(|a, b| if ts[b] < ts[a] { b } else { a })
+                .unwrap_or(0)
+        };
+        let (mut us, mut vs) = ([0.0f32; LANES], [0.0f32; LANES]);
+        _mm256_storeu_ps(us.as_mut_ptr(), u);
+        _mm256_storeu_ps(vs.as_mut_ptr(), v);
+        Some(LaneHit {
+            lane,
+            t: ts[lane],
+            b1: us[lane],
+            b2: vs[lane],
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::square_to_uniform_sphere;
+    use crate::sampler::Pcg32;
+    use glam::Vec2;
+
+    /// Both block tests agree hit for hit (same lane, bit-identical distance) on random
+    /// triangles and rays, including rays through shared edges and skipped triangles.
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    fn portable_and_avx2_block_tests_agree() {
+        if !crate::simd::has_avx2_fma() {
+            eprintln!("NOTICE: no AVX2 here; only the portable test runs");
+            return;
+        }
+        let mut rng = Pcg32::new(5, 1);
+        let mut rnd3 = || Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 2.0 - 1.0;
+        let mut hits = 0;
+        for trial in 0..4000 {
+            let mut block = TriangleBlock::default();
+            let used = 1 + trial % 8;
+            let mut first = [Vec3::ZERO; 3];
+            for lane in 0..used {
+                let mut p = [rnd3(), rnd3(), rnd3()];
+                if lane == 1 {
+                    // Shares an edge with lane 0: a ray through it must hit only one.
+                    p = [first[1], first[0], rnd3()];
+                }
+                if lane == 0 {
+                    first = p;
+                }
+                block.set(lane, p, 100 + lane as u32);
+            }
+            let o = rnd3() * 3.0;
+            let target = if trial % 3 == 0 {
+                (first[0] + first[1]) * 0.5
+            } else {
+                rnd3()
+            };
+            let d = if trial % 5 == 0 {
+                square_to_uniform_sphere(Vec2::new(0.3, 0.7))
+            } else {
+                (target - o).normalize()
+            };
+            let lanes = if trial % 7 == 0 { 0b1010_1010 } else { 0xff };
+            let skip = [
+                100 + (trial % 9) as u32,
+                if trial % 2 == 0 { 100 } else { u32::MAX },
+            ];
+            let t_max = if trial % 4 == 0 { 2.0 } else { f32::INFINITY };
+            let portable = closest_in_block::<false>(&block, lanes, o, d, t_max, skip);
+            let first = closest_in_block::<true>(&block, lanes, o, d, t_max, skip);
+            // SAFETY: the processor has AVX2 and FMA (checked above).
+            let (simd, simd_first) = unsafe {
+                let r = x86::RayLanes::new(o, d);
+                (
+                    x86::closest_in_block::<false>(&block, lanes, &r, t_max, skip),
+                    x86::closest_in_block::<true>(&block, lanes, &r, t_max, skip),
+                )
+            };
+            assert_eq!(portable, simd, "trial {trial}");
+            assert_eq!(first, simd_first, "trial {trial}");
+            assert_eq!(first.is_some(), portable.is_some());
+            hits += portable.is_some() as u32;
+        }
+        assert!(hits > 500, "{hits}");
+    }
+
+    #[test]
+    fn nearest_lane_wins_and_skips_and_limits_hold() {
+        let mut block = TriangleBlock::default();
+        let quad = |z: f32| {
+            [
+                Vec3::new(-1.0, -1.0, z),
+                Vec3::new(1.0, -1.0, z),
+                Vec3::new(-1.0, 1.0, z),
+            ]
+        };
+        block.set(3, quad(-1.0), 30);
+        block.set(5, quad(0.0), 50);
+        let (o, d) = (Vec3::new(-0.5, -0.5, 2.0), -Vec3::Z);
+        let none = [u32::MAX; 2];
+        let hit = closest_in_block::<false>(&block, 0xff, o, d, f32::INFINITY, none).unwrap();
+        assert_eq!((hit.lane, hit.t), (5, 2.0));
+        let p = Vec3::new(-1.0, -1.0, 0.0) * (1.0 - hit.b1 - hit.b2)
+            + Vec3::new(1.0, -1.0, 0.0) * hit.b1
+            + Vec3::new(-1.0, 1.0, 0.0) * hit.b2;
+        assert!((p - (o + d * hit.t)).length() < 1e-6);
+        let behind =
+            closest_in_block::<false>(&block, 0xff, o, d, f32::INFINITY, [50, u32::MAX]).unwrap();
+        assert_eq!((behind.lane, behind.t), (3, 3.0));
+        assert!(closest_in_block::<false>(&block, 0xff, o, d, 1.9, none).is_none());
+        assert!(closest_in_block::<false>(&block, 0xff & !(1 << 5), o, d, 2.5, none).is_none());
+        assert!(closest_in_block::<false>(&block, 0xff, o, d, 5.0, [30, 50]).is_none());
+        assert!(closest_in_block::<false>(&block, 0xff, o, d, 5.0, [50, 30]).is_none());
+        // Unused lanes (all zeros) are never hit, even when asked for.
+        assert!(
+            closest_in_block::<false>(&block, 0b1101_0111, o, d, f32::INFINITY, none).is_none()
+        );
+    }
+}
