@@ -108,14 +108,42 @@ impl Sampler {
     }
 }
 
+impl Sampler {
+    /// `N` consecutive [`Sampler::next_2d`] values, the same numbers in the same order; Sobol
+    /// computes them four pairs at a time in AVX2 lanes where the processor has it (a path
+    /// vertex's dimensions are drawn this way, so their hash chains run side by side).
+    #[inline(always)]
+    pub fn next_2d_array<const N: usize>(&mut self) -> [Vec2; N] {
+        let mut out = [Vec2::ZERO; N];
+        let mut k = 0;
+        #[cfg(target_arch = "x86_64")]
+        if self.kind == SamplerKind::Sobol && crate::simd::has_avx2_fma() {
+            while k + 4 <= N {
+                // SAFETY: the processor has AVX2 (checked just above).
+                let four = unsafe {
+                    x86::sobol_4x2d(self.pixel_hash, self.index_reversed, self.dimension)
+                };
+                out[k..k + 4].copy_from_slice(&four);
+                self.dimension += 8;
+                k += 4;
+            }
+        }
+        for v in &mut out[k..] {
+            *v = self.next_2d();
+        }
+        out
+    }
+}
+
 /// The scramble seed of coordinate `k` of a dimension pair: an independent hash of the pair's
 /// hash per coordinate, as Burley's per-dimension seeds are. (Cheaper derivations such as odd
 /// multiples of one hash tie the seeds' low bits, and so the coordinates' top-digit flips.)
 #[inline(always)]
 fn scramble_seed(pair_hash: u32, k: u32) -> u32 {
-    const SALT: [u32; 2] = [0x0B5D_4E37, 0x3C6E_F372];
     hash_u32(pair_hash ^ SALT[k as usize])
 }
+
+const SALT: [u32; 2] = [0x0B5D_4E37, 0x3C6E_F372];
 
 /// Largest f32 below one: keeps `u * n` strictly below `n` when picking among n items.
 pub const ONE_MINUS_EPSILON: f32 = 1.0 - f32::EPSILON / 2.0;
@@ -181,8 +209,9 @@ fn hash_u32(mut x: u32) -> u32 {
 }
 
 /// Sobol's second dimension, from the primitive polynomial x + 1 with m_1 = 1 (so
-/// m_k = m_{k−1} ⊕ 2 m_{k−1}: the Pascal matrix mod 2), as direction numbers v_k: bit k of the
-/// index toggles v_k. The first dimension is van der Corput, i.e. bit reversal.
+/// m_k = m_{k−1} ⊕ 2 m_{k−1}: row k of Pascal's triangle mod 2), as direction numbers v_k:
+/// bit k of the index toggles v_k. The first dimension is van der Corput, i.e. bit reversal.
+#[cfg(test)]
 const fn sobol1_directions() -> [u32; 32] {
     let mut v = [0u32; 32];
     let mut m: u32 = 1;
@@ -195,40 +224,20 @@ const fn sobol1_directions() -> [u32; 32] {
     v
 }
 
-/// The second dimension's matrix–vector product by bytes, stored bit-reversed (the form the
-/// scramble works on): table j holds the XOR of the directions of every bit pattern of index
-/// byte j, so a point costs four lookups.
-const SOBOL1_REVERSED_BYTES: [[u32; 256]; 4] = {
-    let v = sobol1_directions();
-    let mut t = [[0u32; 256]; 4];
-    let mut j = 0;
-    while j < 4 {
-        let mut b = 0;
-        while b < 256 {
-            let mut x = 0u32;
-            let mut k = 0;
-            while k < 8 {
-                if b & (1 << k) != 0 {
-                    x ^= v[8 * j + k];
-                }
-                k += 1;
-            }
-            t[j][b] = x.reverse_bits();
-            b += 1;
-        }
-        j += 1;
-    }
-    t
-};
-
-/// Sobol's second dimension of `index`, bit-reversed.
-#[inline]
+/// Sobol's second dimension of `index`, bit-reversed (the form the scramble works on).
+/// With v_k = m_k << (31 − k), bit q of the reversed point is the XOR of C(k, q) mod 2 over
+/// the index bits k; by Lucas' theorem C(k, q) is odd exactly when q's bits are a subset of
+/// k's, so the point is the superset-XOR transform of the index: five shift-and-mask steps,
+/// one per bit of a bit position (no tables, so it vectorises).
+#[inline(always)]
 fn sobol1_reversed(index: u32) -> u32 {
-    let b = index.to_le_bytes();
-    SOBOL1_REVERSED_BYTES[0][b[0] as usize]
-        ^ SOBOL1_REVERSED_BYTES[1][b[1] as usize]
-        ^ SOBOL1_REVERSED_BYTES[2][b[2] as usize]
-        ^ SOBOL1_REVERSED_BYTES[3][b[3] as usize]
+    let mut r = index;
+    r ^= (r >> 1) & 0x5555_5555;
+    r ^= (r >> 2) & 0x3333_3333;
+    r ^= (r >> 4) & 0x0F0F_0F0F;
+    r ^= (r >> 8) & 0x00FF_00FF;
+    r ^= (r >> 16) & 0x0000_FFFF;
+    r
 }
 
 /// Owen-scrambled first dimension: Sobol's first dimension is the bit reversal of the index,
@@ -251,12 +260,163 @@ fn laine_karras(mut x: u32, seed: u32) -> u32 {
     x
 }
 
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    //! Four dimension pairs of the Sobol stream at once: every scalar step of
+    //! `Sampler::next_2d` (hashes, Laine–Karras scrambles, bit reversals, Sobol's second
+    //! dimension) is integer arithmetic that maps lane for lane onto AVX2.
+
+    use glam::Vec2;
+    use std::arch::x86_64::*;
+
+    /// Each nibble value's bits reversed, as the low nibble and as the high nibble of a byte,
+    /// and the byte order of each 32-bit lane reversed: bit reversal by PSHUFB.
+    const REVERSED_NIBBLE: [u8; 16] = [
+        0x0, 0x8, 0x4, 0xC, 0x2, 0xA, 0x6, 0xE, 0x1, 0x9, 0x5, 0xD, 0x3, 0xB, 0x7, 0xF,
+    ];
+    const REVERSED_NIBBLE_HIGH: [u8; 16] = {
+        let mut t = [0u8; 16];
+        let mut i = 0;
+        while i < 16 {
+            t[i] = REVERSED_NIBBLE[i] << 4;
+            i += 1;
+        }
+        t
+    };
+    const BYTE_SWAP: [u8; 16] = [3, 2, 1, 0, 7, 6, 5, 4, 11, 10, 9, 8, 15, 14, 13, 12];
+
+    #[inline(always)]
+    unsafe fn table(t: &[u8; 16]) -> __m256i {
+        _mm256_broadcastsi128_si256(_mm_loadu_si128(t.as_ptr() as *const __m128i))
+    }
+
+    #[inline(always)]
+    unsafe fn times(x: __m256i, c: u32) -> __m256i {
+        _mm256_mullo_epi32(x, _mm256_set1_epi32(c as i32))
+    }
+
+    /// `super::hash_u32`, lane-wise.
+    #[inline(always)]
+    unsafe fn hash(mut x: __m256i) -> __m256i {
+        x = _mm256_xor_si256(x, _mm256_srli_epi32::<16>(x));
+        x = times(x, 0x7FEB_352D);
+        x = _mm256_xor_si256(x, _mm256_srli_epi32::<15>(x));
+        x = times(x, 0x846C_A68B);
+        _mm256_xor_si256(x, _mm256_srli_epi32::<16>(x))
+    }
+
+    /// `super::laine_karras`, lane-wise.
+    #[inline(always)]
+    unsafe fn laine_karras(mut x: __m256i, seed: __m256i) -> __m256i {
+        x = _mm256_xor_si256(x, times(x, 0x3D20_ADEA));
+        x = _mm256_add_epi32(x, seed);
+        let odd = _mm256_or_si256(_mm256_srli_epi32::<16>(seed), _mm256_set1_epi32(1));
+        x = _mm256_mullo_epi32(x, odd);
+        x = _mm256_xor_si256(x, times(x, 0x0552_6C56));
+        _mm256_xor_si256(x, times(x, 0x53A2_2864))
+    }
+
+    /// `u32::reverse_bits`, lane-wise.
+    #[inline(always)]
+    unsafe fn reverse_bits(x: __m256i) -> __m256i {
+        let nibble = _mm256_set1_epi8(0x0f);
+        let low = _mm256_and_si256(x, nibble);
+        let high = _mm256_and_si256(_mm256_srli_epi16::<4>(x), nibble);
+        let bytes = _mm256_or_si256(
+            _mm256_shuffle_epi8(table(&REVERSED_NIBBLE_HIGH), low),
+            _mm256_shuffle_epi8(table(&REVERSED_NIBBLE), high),
+        );
+        _mm256_shuffle_epi8(bytes, table(&BYTE_SWAP))
+    }
+
+    /// `super::sobol1_reversed`, lane-wise.
+    #[inline(always)]
+    unsafe fn sobol1_reversed(mut r: __m256i) -> __m256i {
+        let step = |r: __m256i, shifted: __m256i, mask: u32| {
+            _mm256_xor_si256(r, _mm256_and_si256(shifted, _mm256_set1_epi32(mask as i32)))
+        };
+        r = step(r, _mm256_srli_epi32::<1>(r), 0x5555_5555);
+        r = step(r, _mm256_srli_epi32::<2>(r), 0x3333_3333);
+        r = step(r, _mm256_srli_epi32::<4>(r), 0x0F0F_0F0F);
+        r = step(r, _mm256_srli_epi32::<8>(r), 0x00FF_00FF);
+        step(r, _mm256_srli_epi32::<16>(r), 0x0000_FFFF)
+    }
+
+    /// The pairs of dimensions `dimension`, +2, +4, +6 of the stream of `Sampler::next_2d`,
+    /// bit for bit. Lanes 0–3 work on the four pairs' first coordinates, lanes 4–7 on their
+    /// second; the index shuffle, whose result both need, runs in all eight.
+    ///
+    /// # Safety
+    /// The processor must have AVX2.
+    #[inline(always)]
+    pub unsafe fn sobol_4x2d(pixel_hash: u32, index_reversed: u32, dimension: u32) -> [Vec2; 4] {
+        let d = _mm256_add_epi32(
+            _mm256_set1_epi32(dimension as i32),
+            _mm256_setr_epi32(0, 2, 4, 6, 0, 2, 4, 6),
+        );
+        let pair_hash = hash(_mm256_xor_si256(
+            _mm256_set1_epi32(pixel_hash as i32),
+            times(d, 0x68E3_1DA4),
+        ));
+        let index = reverse_bits(laine_karras(
+            _mm256_set1_epi32(index_reversed as i32),
+            pair_hash,
+        ));
+        // First coordinates: the index itself (van der Corput, kept reversed); second: Sobol's
+        // second dimension, reversed.
+        let values = _mm256_blend_epi32::<0b1111_0000>(index, sobol1_reversed(index));
+        let salt = _mm256_setr_epi32(
+            super::SALT[0] as i32,
+            super::SALT[0] as i32,
+            super::SALT[0] as i32,
+            super::SALT[0] as i32,
+            super::SALT[1] as i32,
+            super::SALT[1] as i32,
+            super::SALT[1] as i32,
+            super::SALT[1] as i32,
+        );
+        let seeds = hash(_mm256_xor_si256(pair_hash, salt));
+        let points = reverse_bits(laine_karras(values, seeds));
+        let unit = _mm256_mul_ps(
+            _mm256_cvtepi32_ps(_mm256_srli_epi32::<8>(points)),
+            _mm256_set1_ps(1.0 / (1u32 << 24) as f32),
+        );
+        let mut u = [0.0f32; 8];
+        _mm256_storeu_ps(u.as_mut_ptr(), unit);
+        // `to_unit_f32`'s clamp is a no-op: (2²⁴ − 1)/2²⁴ is ONE_MINUS_EPSILON itself.
+        [
+            Vec2::new(u[0], u[4]),
+            Vec2::new(u[1], u[5]),
+            Vec2::new(u[2], u[6]),
+            Vec2::new(u[3], u[7]),
+        ]
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    /// The batched AVX2 stream is the scalar stream, bit for bit, at any starting dimension.
     #[test]
-    fn byte_tables_match_the_bitwise_product() {
+    fn batched_and_sequential_sobol_agree() {
+        for (pixel, index) in [(0u64, 0u64), (7, 1), (12345, 99), (1 << 40, 1 << 20)] {
+            for skip in [0, 1, 3] {
+                let mut one = Sampler::new(SamplerKind::Sobol, 11, pixel, index);
+                let mut batch = Sampler::new(SamplerKind::Sobol, 11, pixel, index);
+                for _ in 0..skip {
+                    assert_eq!(one.next_1d(), batch.next_1d());
+                }
+                let seq: Vec<Vec2> = (0..6).map(|_| one.next_2d()).collect();
+                let b: [Vec2; 6] = batch.next_2d_array();
+                assert_eq!(seq, b.to_vec(), "pixel {pixel} index {index} skip {skip}");
+                assert_eq!(one.next_1d(), batch.next_1d());
+            }
+        }
+    }
+
+    #[test]
+    fn sobol1_transform_matches_the_bitwise_product() {
         let v = sobol1_directions();
         for i in [0u32, 1, 2, 3, 255, 256, 0xDEAD_BEEF, u32::MAX] {
             let mut x = 0;
