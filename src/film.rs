@@ -11,7 +11,7 @@
 
 use crate::Color;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Mutex, MutexGuard};
+use std::sync::{Mutex, MutexGuard, TryLockError};
 
 /// Rows per band: small enough that cancelling or snapshotting waits little, large enough that
 /// a band is worth a task.
@@ -133,17 +133,65 @@ impl Film {
         }
     }
 
+    /// Visits every band once: first those no render thread holds, then, waiting, the rest.
+    /// A reader that locked bands in order kept running into the band a render thread had
+    /// just taken (they go in the same order), and waited a band's render time each time:
+    /// with render threads at low priority on a busy machine, a snapshot of a 1024² film
+    /// took most of a second. Now it waits for at most one band per render thread.
+    fn visit_bands(&self, visit: impl FnMut(&Band)) {
+        self.visit_bands_unless(&|| false, visit);
+    }
+
+    /// [`Film::visit_bands`], giving up (false) as soon as `stop` says so between two bands.
+    fn visit_bands_unless(&self, stop: &dyn Fn() -> bool, mut visit: impl FnMut(&Band)) -> bool {
+        let mut busy = Vec::new();
+        for (i, band) in self.bands.iter().enumerate() {
+            if stop() {
+                return false;
+            }
+            match band.try_lock() {
+                Ok(b) => visit(&b),
+                Err(TryLockError::Poisoned(e)) => visit(&e.into_inner()),
+                Err(TryLockError::WouldBlock) => busy.push(i),
+            }
+        }
+        for i in busy {
+            if stop() {
+                return false;
+            }
+            visit(&self.lock_band(i));
+        }
+        true
+    }
+
+    /// Complete passes over each band, in band order.
+    pub fn band_passes(&self) -> Vec<u64> {
+        let mut passes = vec![0; self.bands.len()];
+        self.visit_bands(|b| passes[(b.y0 / BAND_ROWS) as usize] = b.passes);
+        passes
+    }
+
     /// Fewest passes over any band: the spp every pixel has.
     pub fn min_passes(&self) -> u64 {
-        (0..self.bands.len())
-            .map(|i| self.lock_band(i).passes)
-            .min()
-            .unwrap_or(0)
+        let mut fewest = u64::MAX;
+        self.visit_bands(|b| fewest = fewest.min(b.passes));
+        if self.bands.is_empty() {
+            0
+        } else {
+            fewest
+        }
     }
 
     /// Mean of `layer` per pixel: camera samples over the samples kept, plus splats over the
     /// light passes. Pixels with no sample yet are black.
     pub fn snapshot(&self, layer: usize) -> LayerImage {
+        self.snapshot_unless(layer, &|| false)
+            .unwrap_or_else(|| LayerImage::new(self.width, self.height))
+    }
+
+    /// [`Film::snapshot`], abandoned (`None`) as soon as `stop` says so: for a display that
+    /// would rather show something newer than wait for this.
+    pub fn snapshot_unless(&self, layer: usize, stop: &dyn Fn() -> bool) -> Option<LayerImage> {
         let mut img = LayerImage::new(self.width, self.height);
         let stride = self.layers.len() * 3;
         let splat_passes = self.splat_passes.load(Ordering::Acquire);
@@ -152,8 +200,7 @@ impl Film {
         } else {
             0.0
         };
-        for i in 0..self.bands.len() {
-            let band = self.lock_band(i);
+        let complete = self.visit_bands_unless(stop, |band| {
             let base = (band.y0 * self.width) as usize;
             for p in 0..(band.rows * self.width) as usize {
                 let at = p * stride + layer * 3;
@@ -166,8 +213,8 @@ impl Film {
                 }
                 img.pixels[base + p] = Color::from(c);
             }
-        }
-        img
+        });
+        complete.then_some(img)
     }
 
     /// Per-pixel variance of the image layer's mean of camera samples (sample variance / n),
@@ -175,8 +222,7 @@ impl Film {
     pub fn variance_of_mean(&self) -> LayerImage {
         let mut img = LayerImage::new(self.width, self.height);
         let stride = self.layers.len() * 3;
-        for i in 0..self.bands.len() {
-            let band = self.lock_band(i);
+        self.visit_bands(|band| {
             let base = (band.y0 * self.width) as usize;
             for p in 0..(band.rows * self.width) as usize {
                 let n = band.counts[p] as f64;
@@ -191,7 +237,7 @@ impl Film {
                 }
                 img.pixels[base + p] = Color::from(v);
             }
-        }
+        });
         img
     }
 
@@ -290,6 +336,36 @@ impl SplatBuffer {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A reader visits the bands nobody holds before it waits for a held one, and a reader
+    /// that may give up does so instead of waiting.
+    #[test]
+    fn snapshots_read_free_bands_first_and_can_give_up() {
+        let film = Film::new(4, 4 * BAND_ROWS, vec!["image".into()]);
+        for b in 0..film.band_count() {
+            let mut band = film.lock_band(b);
+            band.add_sample(0, &[Color::splat(b as f32 + 1.0)]);
+            band.passes = b as u64 + 1;
+        }
+        let held = film.lock_band(1);
+        let visited = std::sync::Mutex::new(Vec::new());
+        let checks = std::sync::atomic::AtomicUsize::new(0);
+        // Give up at the first check after the free bands: nothing may have waited for band 1.
+        let stop = || checks.fetch_add(1, Ordering::Relaxed) >= film.band_count();
+        let complete =
+            film.visit_bands_unless(&stop, |b| visited.lock().unwrap().push(b.y0 / BAND_ROWS));
+        assert!(!complete);
+        assert_eq!(*visited.lock().unwrap(), vec![0, 2, 3]);
+        assert!(film.snapshot_unless(0, &|| true).is_none());
+        drop(held);
+        // Unhindered, every band is read, in whatever order, into its own place.
+        let img = film.snapshot(0);
+        for b in 0..4u32 {
+            assert_eq!(img.get(0, b * BAND_ROWS).x, b as f32 + 1.0);
+        }
+        assert_eq!(film.band_passes(), vec![1, 2, 3, 4]);
+        assert_eq!(film.min_passes(), 1);
+    }
 
     #[test]
     fn accumulates_means_and_rejects_non_finite_samples() {

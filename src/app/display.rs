@@ -4,10 +4,14 @@
 //! 1024² (no 8-bit conversion on the CPU, no blending), and it keeps exposure, the sRGB curve,
 //! false colour, the split and the difference as uniforms: changing them costs no upload.
 //!
+//! The view's mode, false colour and sRGB curve select one of a few pipelines (WGSL pipeline
+//! constants, built on first use): see `display.wgsl` for why they are not uniforms.
+//!
 //! [`tonemap`] mirrors the shader on the CPU so an exported screenshot is the picture shown.
 
 use eframe::egui;
 use eframe::egui_wgpu::{self, wgpu};
+use std::collections::HashMap;
 use std::sync::Arc;
 
 /// Linear RGBA float pixels, row-major, y down, as the texture takes them.
@@ -34,7 +38,7 @@ impl GpuImage {
     }
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Mode {
     Single,
     Split,
@@ -133,8 +137,27 @@ struct Uniforms {
     scale: f32,
     image_size: [f32; 2],
     divider: f32,
-    flags: u32,
+    _pad: u32,
     background: [f32; 4],
+}
+
+/// The pipeline constants of one view (see `display.wgsl`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+struct Variant {
+    mode: Mode,
+    false_colour: bool,
+    srgb: bool,
+}
+
+impl Variant {
+    /// The view of `t`; without an image, the plain single view (it shows the background).
+    fn of(t: &Tonemap, has_image: bool) -> Self {
+        Variant {
+            mode: if has_image { t.mode } else { Mode::Single },
+            false_colour: t.false_colour,
+            srgb: t.srgb,
+        }
+    }
 }
 
 struct Slot {
@@ -146,7 +169,10 @@ struct Slot {
 
 /// The GPU side, kept in egui-wgpu's callback resources.
 pub struct DisplayGpu {
-    pipeline: wgpu::RenderPipeline,
+    shader: wgpu::ShaderModule,
+    pipeline_layout: wgpu::PipelineLayout,
+    target_format: wgpu::TextureFormat,
+    pipelines: HashMap<Variant, wgpu::RenderPipeline>,
     layout: wgpu::BindGroupLayout,
     uniforms: wgpu::Buffer,
     slots: [Slot; 2],
@@ -220,32 +246,6 @@ impl DisplayGpu {
             bind_group_layouts: &[Some(&layout)],
             immediate_size: 0,
         });
-        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("bidirlab display"),
-            layout: Some(&pipeline_layout),
-            vertex: wgpu::VertexState {
-                module: &shader,
-                entry_point: Some("vs"),
-                buffers: &[],
-                compilation_options: Default::default(),
-            },
-            fragment: Some(wgpu::FragmentState {
-                module: &shader,
-                entry_point: Some("fs"),
-                // Opaque: blending the whole view would cost llvmpipe a read per pixel.
-                targets: &[Some(wgpu::ColorTargetState {
-                    format: render_state.target_format,
-                    blend: None,
-                    write_mask: wgpu::ColorWrites::ALL,
-                })],
-                compilation_options: Default::default(),
-            }),
-            primitive: wgpu::PrimitiveState::default(),
-            depth_stencil: None,
-            multisample: wgpu::MultisampleState::default(),
-            multiview_mask: None,
-            cache: None,
-        });
         let uniforms = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("bidirlab display"),
             size: std::mem::size_of::<Uniforms>() as u64,
@@ -254,8 +254,11 @@ impl DisplayGpu {
         });
         let slots = [make_slot(device, 1, 1), make_slot(device, 1, 1)];
         let bind_group = Self::bind(device, &layout, &uniforms, &slots);
-        let gpu = DisplayGpu {
-            pipeline,
+        let mut gpu = DisplayGpu {
+            shader,
+            pipeline_layout,
+            target_format: render_state.target_format,
+            pipelines: HashMap::new(),
             layout,
             uniforms,
             slots,
@@ -263,7 +266,67 @@ impl DisplayGpu {
             target_srgb: render_state.target_format.is_srgb(),
             uploaded_bytes: 0,
         };
+        // The default view, so the first frame does not wait for a shader compile.
+        let default_view = Variant {
+            mode: Mode::Single,
+            false_colour: false,
+            srgb: true,
+        };
+        gpu.pipeline_for(device, default_view);
         render_state.renderer.write().callback_resources.insert(gpu);
+    }
+
+    /// The pipeline of view `v`, built the first time it is shown.
+    fn pipeline_for(&mut self, device: &wgpu::Device, v: Variant) -> &wgpu::RenderPipeline {
+        let (shader, layout, format, target_srgb) = (
+            &self.shader,
+            &self.pipeline_layout,
+            self.target_format,
+            self.target_srgb,
+        );
+        self.pipelines.entry(v).or_insert_with(|| {
+            let mode = match v.mode {
+                Mode::Single => 0.0,
+                Mode::Split => 1.0,
+                Mode::Difference => 2.0,
+            };
+            let flag = |b: bool| if b { 1.0 } else { 0.0 };
+            let constants = [
+                ("MODE", mode),
+                ("FALSE_COLOUR", flag(v.false_colour)),
+                ("SRGB_CURVE", flag(v.srgb)),
+                ("TARGET_SRGB", flag(target_srgb)),
+            ];
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some("bidirlab display"),
+                layout: Some(layout),
+                vertex: wgpu::VertexState {
+                    module: shader,
+                    entry_point: Some("vs"),
+                    buffers: &[],
+                    compilation_options: Default::default(),
+                },
+                fragment: Some(wgpu::FragmentState {
+                    module: shader,
+                    entry_point: Some("fs"),
+                    // Opaque: blending the whole view would cost llvmpipe a read per pixel.
+                    targets: &[Some(wgpu::ColorTargetState {
+                        format,
+                        blend: None,
+                        write_mask: wgpu::ColorWrites::ALL,
+                    })],
+                    compilation_options: wgpu::PipelineCompilationOptions {
+                        constants: &constants,
+                        ..Default::default()
+                    },
+                }),
+                primitive: wgpu::PrimitiveState::default(),
+                depth_stencil: None,
+                multisample: wgpu::MultisampleState::default(),
+                multiview_mask: None,
+                cache: None,
+            })
+        })
     }
 
     fn bind(
@@ -366,24 +429,16 @@ impl egui_wgpu::CallbackTrait for DisplayCallback {
         if rebound {
             gpu.bind_group = DisplayGpu::bind(device, &gpu.layout, &gpu.uniforms, &gpu.slots);
         }
+        gpu.pipeline_for(device, Variant::of(&self.tonemap, self.a.is_some()));
         let ppp = screen.pixels_per_point;
         let t = &self.tonemap;
-        let mode = match t.mode {
-            Mode::Single => 0,
-            Mode::Split => 1,
-            Mode::Difference => 2,
-        };
-        let flags = t.srgb as u32
-            | (t.false_colour as u32) << 1
-            | mode << 2
-            | (gpu.target_srgb as u32) << 4;
         let u = Uniforms {
             origin: [self.image_rect.min.x * ppp, self.image_rect.min.y * ppp],
             texel: self.image_rect.width() * ppp / self.image_size.0.max(1) as f32,
             scale: t.exposure.exp2(),
             image_size: [self.image_size.0 as f32, self.image_size.1 as f32],
             divider: t.divider,
-            flags: if self.a.is_some() { flags } else { flags & !12 },
+            _pad: 0,
             background: [BACKGROUND[0], BACKGROUND[1], BACKGROUND[2], 1.0],
         };
         let u = if self.a.is_some() {
@@ -408,7 +463,14 @@ impl egui_wgpu::CallbackTrait for DisplayCallback {
         let Some(gpu) = resources.get::<DisplayGpu>() else {
             return;
         };
-        pass.set_pipeline(&gpu.pipeline);
+        // Built in `prepare`, which runs first.
+        let Some(pipeline) = gpu
+            .pipelines
+            .get(&Variant::of(&self.tonemap, self.a.is_some()))
+        else {
+            return;
+        };
+        pass.set_pipeline(pipeline);
         pass.set_bind_group(0, &gpu.bind_group, &[]);
         pass.draw(0..3, 0..1);
     }

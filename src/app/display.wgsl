@@ -2,6 +2,18 @@
 // triangle; every fragment finds its image pixel from the view transform, so zoom and pan cost
 // nothing but uniforms. `display.rs` mirrors `tonemap` on the CPU for exported screenshots;
 // change both together (a test compares them).
+//
+// The view's mode and curves are pipeline constants, not uniforms: llvmpipe runs a shader's
+// branches with lane masks, so every branch costs every pixel, and a uniform-driven shader paid
+// for all views at once (about 25 ms of CPU a frame at 1280×800). With constants, the shader
+// compiler drops the branches a pipeline cannot take; `display.rs` keeps one pipeline per view.
+
+// 0 single image, 1 split (B right of the divider), 2 difference.
+override MODE: u32 = 0u;
+override FALSE_COLOUR: bool = false;
+override SRGB_CURVE: bool = true;
+// The target encodes sRGB itself, so the shader must output linear values.
+override TARGET_SRGB: bool = false;
 
 struct Params {
     // Screen pixel of the image's top-left corner, and screen pixels per image pixel.
@@ -13,9 +25,7 @@ struct Params {
     image_size: vec2<f32>,
     // Image x where side B starts in the split view.
     divider: f32,
-    // bit 0: sRGB curve; bit 1: false colour; bits 2-3: 0 single, 1 split, 2 difference;
-    // bit 4: the target encodes sRGB itself.
-    flags: u32,
+    _pad: u32,
     background: vec4<f32>,
 };
 
@@ -68,12 +78,15 @@ fn turbo(t: f32) -> vec3<f32> {
 // Linear radiance to an encoded display colour in [0, 1].
 fn tonemap(c: vec3<f32>) -> vec3<f32> {
     let v = max(c * u.scale, vec3<f32>(0.0));
-    if (u.flags & 2u) != 0u {
+    if FALSE_COLOUR {
         // log2 luminance from −10 to +2 stops around white.
         return turbo((log2(max(luminance(v), 1e-12)) + 10.0) / 12.0);
     }
     let v1 = clamp(v, vec3<f32>(0.0), vec3<f32>(1.0));
-    return select(v1, srgb(v1), (u.flags & 1u) != 0u);
+    if SRGB_CURVE {
+        return srgb(v1);
+    }
+    return v1;
 }
 
 @fragment
@@ -81,19 +94,18 @@ fn fs(@builtin(position) pos: vec4<f32>) -> @location(0) vec4<f32> {
     let p = (pos.xy - u.origin) / u.texel;
     var out = u.background.rgb;
     if p.x >= 0.0 && p.y >= 0.0 && p.x < u.image_size.x && p.y < u.image_size.y {
-        let mode = (u.flags >> 2u) & 3u;
         let a = fetch(tex_a, p);
-        if mode == 2u {
+        if MODE == 2u {
             let s = (luminance(a) - luminance(fetch(tex_b, p))) * u.scale;
             let d = clamp(vec3<f32>(max(s, 0.0), 0.0, max(-s, 0.0)), vec3<f32>(0.0), vec3<f32>(1.0));
             out = srgb(d);
-        } else if mode == 1u && p.x >= u.divider {
+        } else if MODE == 1u && p.x >= u.divider {
             out = tonemap(fetch(tex_b, p));
         } else {
             out = tonemap(a);
         }
     }
-    if (u.flags & 16u) != 0u {
+    if TARGET_SRGB {
         out = srgb_to_linear(out);
     }
     return vec4<f32>(out, 1.0);

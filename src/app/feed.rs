@@ -10,6 +10,7 @@ use super::record::{is_due, Checkpoint};
 use crate::film::{Film, LayerImage};
 use crate::metrics;
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -100,6 +101,7 @@ struct Shared {
 
 pub struct Feed {
     shared: Arc<(Mutex<Shared>, Condvar)>,
+    superseded: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
 }
 
@@ -122,12 +124,15 @@ impl Feed {
             Condvar::new(),
         ));
         let s2 = shared.clone();
+        let superseded = Arc::new(AtomicBool::new(false));
+        let sup2 = superseded.clone();
         let thread = std::thread::Builder::new()
             .name("bidirlab-feed".into())
-            .spawn(move || worker(s2))
+            .spawn(move || worker(s2, sup2))
             .map_err(|e| format!("cannot start the display feed: {e}"))?;
         Ok(Feed {
             shared,
+            superseded,
             thread: Some(thread),
         })
     }
@@ -141,6 +146,7 @@ impl Feed {
         s.job = Some(job);
         if changed {
             s.job_changed = true;
+            self.superseded.store(true, Ordering::Relaxed);
             cv.notify_one();
         }
     }
@@ -165,20 +171,16 @@ impl Drop for Feed {
 }
 
 /// Pass counts per band, read before a snapshot so that a band counted as done surely is.
-fn band_passes(film: &Film) -> Vec<u64> {
-    (0..film.band_count())
-        .map(|i| film.lock_band(i).passes)
-        .collect()
-}
-
 /// Layer `layer` of `film`; bands with no pass yet come from `preview` (stretched) when given.
+/// `None` if `stop` said so first.
 fn layer_image(
     film: &Film,
     passes: &[u64],
     layer: usize,
     preview: Option<&LayerImage>,
-) -> LayerImage {
-    let mut img = film.snapshot(layer);
+    stop: &dyn Fn() -> bool,
+) -> Option<LayerImage> {
+    let mut img = film.snapshot_unless(layer, stop)?;
     if let Some(p) = preview {
         let (w, h) = (film.width, film.height);
         for (b, &n) in passes.iter().enumerate() {
@@ -195,7 +197,7 @@ fn layer_image(
             }
         }
     }
-    img
+    Some(img)
 }
 
 /// Packs layer images into one RGBA float image: a row of `cols` tiles per grid row.
@@ -232,6 +234,9 @@ struct Worker {
     last_checkpoint: HashMap<u64, f64>,
     /// Checkpoints not yet handed to the UI.
     pending: Vec<(u64, String, Checkpoint)>,
+    /// Set when the UI hands over a job of another shape: a full-size snapshot in progress is
+    /// abandoned then (it took up to 100 ms on a busy machine, and a moved view waited for it).
+    superseded: Arc<AtomicBool>,
 }
 
 fn grid_cols(n: usize) -> u32 {
@@ -266,10 +271,10 @@ impl Worker {
                 .as_ref()
                 .is_none_or(|(run, _)| *run != p.run);
             if spp >= 1 && (fresh || self.preview_passes != (p.run, spp)) {
-                let passes = band_passes(&p.film);
+                let passes = p.film.band_passes();
                 let imgs = layers
                     .iter()
-                    .map(|&l| (l, layer_image(&p.film, &passes, l, None)))
+                    .filter_map(|&l| Some((l, layer_image(&p.film, &passes, l, None, &|| false)?)))
                     .collect();
                 self.preview_cache = Some((p.run, imgs));
                 self.preview_passes = (p.run, spp);
@@ -279,20 +284,34 @@ impl Worker {
             }
         }
         let main = job.main.as_ref()?;
-        let passes = band_passes(&main.film);
+        let passes = main.film.band_passes();
         let spp = passes.iter().copied().min().unwrap_or(0);
         let cache = self.preview_cache.take();
         let filler = cache.as_ref().map(|(_, m)| m).filter(|_| spp == 0);
-        let imgs: Vec<LayerImage> = layers
+        let superseded = self.superseded.clone();
+        let stop = move || superseded.load(Ordering::Relaxed);
+        let imgs: Option<Vec<LayerImage>> = layers
             .iter()
-            .map(|&l| layer_image(&main.film, &passes, l, filler.and_then(|m| m.get(&l))))
+            .map(|&l| {
+                layer_image(
+                    &main.film,
+                    &passes,
+                    l,
+                    filler.and_then(|m| m.get(&l)),
+                    &stop,
+                )
+            })
             .collect();
+        let Some(imgs) = imgs else {
+            self.preview_cache = cache;
+            return None;
+        };
         self.seq += 1;
         let a = Arc::new(pack(&imgs, cols, self.seq));
         let (b, run_b, spp_b) = match &job.b {
             Some(bs) => {
-                let bp = band_passes(&bs.film);
-                let img = layer_image(&bs.film, &bp, layers[0], None);
+                let bp = bs.film.band_passes();
+                let img = layer_image(&bs.film, &bp, layers[0], None, &stop)?;
                 self.seq += 1;
                 (
                     Some(Arc::new(pack(&[img], 1, self.seq))),
@@ -405,7 +424,7 @@ fn full_size_of(n: usize, cols: u32, w: u32, h: u32) -> (u32, u32) {
     (w * cols.min(n), h * n.div_ceil(cols))
 }
 
-fn worker(shared: Arc<(Mutex<Shared>, Condvar)>) {
+fn worker(shared: Arc<(Mutex<Shared>, Condvar)>, superseded: Arc<AtomicBool>) {
     let (m, cv) = &*shared;
     let mut w = Worker {
         seq: 0,
@@ -413,6 +432,7 @@ fn worker(shared: Arc<(Mutex<Shared>, Condvar)>) {
         preview_passes: (0, 0),
         last_checkpoint: HashMap::new(),
         pending: Vec::new(),
+        superseded,
     };
     let mut wait = Duration::from_millis(30);
     loop {
@@ -429,6 +449,7 @@ fn worker(shared: Arc<(Mutex<Shared>, Condvar)>) {
             }
             let changed = s.job_changed;
             s.job_changed = false;
+            w.superseded.store(false, Ordering::Relaxed);
             match &s.job {
                 Some(j) if j.active || changed => j.clone(),
                 _ => {

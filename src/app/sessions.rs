@@ -19,8 +19,12 @@ use std::time::{Duration, Instant};
 
 /// How long settings must stay unchanged before the full-resolution render restarts.
 pub const REST: Duration = Duration::from_millis(150);
-/// What one preview pass should take, so a moved view shows within the 50 ms target.
-pub const PREVIEW_PASS: f64 = 0.015;
+/// What one preview pass should take (at the full render's rate on an idle machine), so a
+/// moved view shows within the 50 ms target: the pass shares the cores with llvmpipe drawing
+/// the frame of the move, and must be done before the next frame starts.
+pub const PREVIEW_PASS: f64 = 0.005;
+/// Passes a preview renders before it waits for the view to move again or rest.
+const PREVIEW_SPP: u64 = 4;
 /// A preview restart waits for the running preview's pass for at most this long, so a
 /// continuous drag shows a stream of finished passes rather than none.
 const PREVIEW_PATIENCE: Duration = Duration::from_millis(40);
@@ -29,14 +33,18 @@ const SLICE: f64 = 0.2;
 /// How often the poller thread reads statistics (see [`Side`]).
 const STATS_EVERY: Duration = Duration::from_millis(100);
 
-/// Starts a session whose threads run at nice +10, so the UI thread (nice 0) gets the core it
-/// asks for: Linux threads inherit the creator's niceness, so the session is built on a short
-/// helper thread that lowers its own priority first.
-pub fn spawn_session(scene: Arc<Scene>, settings: RenderSettings) -> Result<RenderSession, String> {
+/// Starts a session whose threads run at nice `nice` (+10 for full renders, so the UI thread
+/// at nice 0 gets the core it asks for): Linux threads inherit the creator's niceness, so the
+/// session is built on a short helper thread that sets its own priority first.
+pub fn spawn_session(
+    scene: Arc<Scene>,
+    settings: RenderSettings,
+    nice: i32,
+) -> Result<RenderSession, String> {
     std::thread::Builder::new()
         .name("bidirlab-spawn".into())
         .spawn(move || {
-            lower_priority();
+            set_priority(nice);
             RenderSession::new(scene, settings)
         })
         .map_err(|e| format!("cannot start a render: {e}"))?
@@ -45,18 +53,27 @@ pub fn spawn_session(scene: Arc<Scene>, settings: RenderSettings) -> Result<Rend
 }
 
 #[cfg(target_os = "linux")]
-fn lower_priority() {
+fn set_priority(nice: i32) {
     // SAFETY: setpriority on the calling thread (who = 0) only changes its nice value.
     unsafe {
-        libc::setpriority(libc::PRIO_PROCESS, 0, 10);
+        libc::setpriority(libc::PRIO_PROCESS, 0, nice);
     }
 }
 
 #[cfg(not(target_os = "linux"))]
-fn lower_priority() {}
+fn set_priority(_: i32) {}
+
+/// Niceness of full renders: below the UI, which must answer input while both cores render.
+const RENDER_NICE: i32 = 10;
+/// Niceness of the preview: the UI's own. Its passes are a few milliseconds and it runs only
+/// while the view moves; at +10 it waited for llvmpipe to finish drawing a frame (both cores)
+/// before its first pass, which put the moved image two frames after the move.
+const PREVIEW_NICE: i32 = 0;
 
 /// The preview's settings: the full ones at a resolution that renders a pass in about
-/// [`PREVIEW_PASS`] at `samples_per_second`, and a modest spp cap.
+/// [`PREVIEW_PASS`] at `samples_per_second`, and a few passes at most: the full render takes
+/// over 150 ms after the view rests, and preview passes beyond the first few only took CPU from
+/// the frames that show them.
 pub fn preview_settings(full: &RenderSettings, samples_per_second: f64) -> RenderSettings {
     let pixels = (full.width as f64) * (full.height as f64);
     let budget = (samples_per_second * PREVIEW_PASS).max(1024.0);
@@ -64,7 +81,7 @@ pub fn preview_settings(full: &RenderSettings, samples_per_second: f64) -> Rende
     let mut s = full.clone();
     s.width = full.width.div_ceil(factor).max(1);
     s.height = full.height.div_ceil(factor).max(1);
-    s.spp_limit = Some(256);
+    s.spp_limit = Some(PREVIEW_SPP);
     s.time_limit = None;
     s
 }
@@ -181,7 +198,7 @@ pub struct Renderer {
 
 impl Renderer {
     pub fn new(scene: Arc<Scene>, settings: RenderSettings) -> Result<Self, String> {
-        let session = spawn_session(scene.clone(), settings)?;
+        let session = spawn_session(scene.clone(), settings, RENDER_NICE)?;
         Ok(Renderer {
             scene,
             main: Side::new(session, 1),
@@ -371,7 +388,7 @@ impl Renderer {
                 p.run = run;
             }
             None => {
-                let session = spawn_session(self.scene.clone(), ps)?;
+                let session = spawn_session(self.scene.clone(), ps, PREVIEW_NICE)?;
                 self.preview = Some(Side::new(session, run));
             }
         }
@@ -403,7 +420,7 @@ impl Renderer {
                 }
             },
             None => {
-                let session = spawn_session(self.scene.clone(), w.clone())
+                let session = spawn_session(self.scene.clone(), w.clone(), RENDER_NICE)
                     .inspect_err(|_| self.failed = Some(w.clone()))?;
                 let run = self.run_id();
                 self.b = Some(Side::new(session, run));
