@@ -109,6 +109,27 @@ impl Accel {
         self.triangles
     }
 
+    /// Bytes of the tree: compressed nodes, decoded boxes (small trees only) and triangle
+    /// blocks, whose lanes a node's leaves leave unused are counted too.
+    pub fn memory_bytes(&self) -> usize {
+        use std::mem::size_of;
+        self.nodes.len() * size_of::<CwBvhNode>()
+            + self.wide.len() * size_of::<WideNode>()
+            + self.blocks.len() * size_of::<TriangleBlock>()
+            + self.first_block.len() * size_of::<u32>()
+    }
+
+    /// Triangle lanes laid out in blocks (a triangle split across leaves counts once per
+    /// leaf), and the blocks' lanes in all: their ratio is the blocks' fill.
+    pub fn block_lanes(&self) -> (usize, usize) {
+        let used = self
+            .blocks
+            .iter()
+            .flat_map(|b| b.id)
+            .filter(|&id| id != NO_TRIANGLE);
+        (used.count(), self.blocks.len() * LANES)
+    }
+
     /// The closest hit along `origin + t·dir`, t in (0, t_max), ignoring triangle `skip`.
     #[inline]
     pub fn intersect(&self, origin: Vec3, dir: Vec3, t_max: f32, skip: u32) -> Option<Hit> {

@@ -23,10 +23,15 @@ pub fn bench(o: &BenchOptions) -> Result<(), String> {
 
     let t = Instant::now();
     let field = height_field(o.grid);
+    let (used, lanes) = field.accel.block_lanes();
     println!(
-        "\nacceleration: height field of {} triangles, scene + CWBVH built in {:.2} s",
+        "\nacceleration: height field of {} triangles, scene + CWBVH built in {:.2} s, {:.0} MiB \
+         ({:.0} bytes a triangle; triangle blocks {:.0}% full)",
         field.triangles.len(),
-        t.elapsed().as_secs_f64()
+        t.elapsed().as_secs_f64(),
+        field.accel.memory_bytes() as f64 / (1 << 20) as f64,
+        field.accel.memory_bytes() as f64 / field.triangles.len() as f64,
+        100.0 * used as f64 / lanes.max(1) as f64
     );
     let rays = random_rays(&field, 1_000_000, 3);
     let (closest, shadow): (Vec<_>, Vec<_>) = rays.into_iter().partition(|r| !r.shadow);
