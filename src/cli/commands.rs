@@ -22,18 +22,11 @@ pub fn parse_params(raw: &[String]) -> Result<Vec<(String, String)>, String> {
 
 /// Settings from the shared render options, with the scene's defaults.
 pub fn settings_from(args: &RenderArgs, scene: &Scene) -> Result<RenderSettings, String> {
-    let (w, h) = scene.default_resolution();
-    let mut s = RenderSettings::new(
-        &args.integrator,
-        args.width.unwrap_or(w),
-        args.height.unwrap_or(h),
-    );
+    let mut s = args.image.settings(&args.integrator, scene);
     s.params = parse_params(&args.params)?;
-    if let Some(d) = args.max_depth {
+    if let Some(d) = args.image.max_depth {
         s = s.with_param("max_depth", &d.to_string());
     }
-    s.seed = args.seed;
-    s.threads = args.threads;
     integrators::create(&s.integrator, &s.params)?;
     Ok(s)
 }

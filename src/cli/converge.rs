@@ -41,25 +41,13 @@ pub struct ConvergeArgs {
     /// Checkpoints per run, log-spaced in time
     #[arg(long, default_value_t = DEFAULT_CHECKPOINTS)]
     pub checkpoints: usize,
-    /// Image width (default: the scene's, else 256)
-    #[arg(long)]
-    pub width: Option<u32>,
-    /// Image height (default: the scene's, else 256)
-    #[arg(long)]
-    pub height: Option<u32>,
-    /// Longest path in segments from the camera, for every integrator
-    #[arg(long)]
-    pub max_depth: Option<u32>,
+    /// Size, depth (for every integrator), seed and threads
+    #[command(flatten)]
+    pub image: super::ImageArgs,
     /// Parameter KEY=VALUE for every listed integrator that has it (repeatable); an
     /// integrator's own parameters in --integrators win
     #[arg(long = "param", short = 'p', value_name = "KEY=VALUE")]
     pub params: Vec<String>,
-    /// Seed of the sample streams
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-    /// Render threads (default: one per core)
-    #[arg(long, default_value_t = 0)]
-    pub threads: usize,
     /// Exposure in stops of the equal-time strip
     #[arg(long, default_value_t = 0.0)]
     pub exposure: f32,
@@ -126,16 +114,13 @@ pub fn converge(a: &ConvergeArgs) -> Result<(), String> {
     check_checkpoints(a.checkpoints)?;
     let specs = parse_integrator_list(a.integrators.as_deref().unwrap_or(&all_integrators()))?;
     let mut shared = parse_params(&a.params)?;
-    if let Some(d) = a.max_depth {
+    if let Some(d) = a.image.max_depth {
         shared.retain(|(k, _)| k != "max_depth");
         shared.push(("max_depth".into(), d.to_string()));
     }
     check_shared_params(&specs, &shared)?;
     let scene = Arc::new(builtin::open(&a.scene).map_err(|e| e.to_string())?);
-    let (dw, dh) = scene.default_resolution();
-    let mut base = RenderSettings::new("mis", a.width.unwrap_or(dw), a.height.unwrap_or(dh));
-    base.seed = a.seed;
-    base.threads = a.threads;
+    let base = a.image.settings("mis", &scene);
     let settings = specs
         .iter()
         .map(|s| settings_for(s, &base, &shared))
@@ -239,7 +224,7 @@ pub fn converge(a: &ConvergeArgs) -> Result<(), String> {
         height: base.height,
         time: a.time,
         checkpoints: a.checkpoints,
-        threads: a.threads,
+        threads: a.image.threads,
         reference: reference.description.clone(),
         reference_floor: reference.noise_floor,
         notes,

@@ -1,3 +1,4 @@
+use bidirlab::session::RenderSettings;
 use clap::{Parser, Subcommand};
 
 mod bench;
@@ -15,12 +16,9 @@ struct Cli {
     command: Option<Command>,
 }
 
-/// Options shared by every command that renders.
+/// Image and run options shared by every command that renders.
 #[derive(clap::Args, Clone, Debug)]
-pub struct RenderArgs {
-    /// Integrator name (see `bidirlab info --integrators`)
-    #[arg(long, short = 'i', default_value = "mis")]
-    pub integrator: String,
+pub struct ImageArgs {
     /// Image width (default: the scene's, else 256)
     #[arg(long)]
     pub width: Option<u32>,
@@ -36,6 +34,32 @@ pub struct RenderArgs {
     /// Render threads (default: one per core)
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
+}
+
+impl ImageArgs {
+    /// `integrator`'s settings at these options' size (else the scene's), seed and threads;
+    /// the max depth is left to the caller, which knows whose parameter it is.
+    pub fn settings(&self, integrator: &str, scene: &bidirlab::scene::Scene) -> RenderSettings {
+        let (w, h) = scene.default_resolution();
+        let mut s = RenderSettings::new(
+            integrator,
+            self.width.unwrap_or(w),
+            self.height.unwrap_or(h),
+        );
+        s.seed = self.seed;
+        s.threads = self.threads;
+        s
+    }
+}
+
+/// Options of the commands that render one integrator.
+#[derive(clap::Args, Clone, Debug)]
+pub struct RenderArgs {
+    /// Integrator name (see `bidirlab info --integrators`)
+    #[arg(long, short = 'i', default_value = "mis")]
+    pub integrator: String,
+    #[command(flatten)]
+    pub image: ImageArgs,
     /// The scene's camera to use, by node or camera name (default: the first)
     #[arg(long)]
     pub camera: Option<String>,
