@@ -83,8 +83,13 @@ pub fn random_rays(scene: &Scene, count: usize, seed: u64) -> Vec<LoggedRay> {
 }
 
 /// Traces `rays` on `threads` threads (1 = the calling thread): returns rays per second and
-/// a count of hits (so the work cannot be optimised away).
-pub fn trace_rate(scene: &Scene, rays: &[LoggedRay], threads: usize) -> (f64, usize) {
+/// a count of hits (so the work cannot be optimised away). The thread pool is built before the
+/// clock starts.
+pub fn trace_rate(
+    scene: &Scene,
+    rays: &[LoggedRay],
+    threads: usize,
+) -> Result<(f64, usize), String> {
     let run = |chunk: &[LoggedRay]| -> usize {
         chunk
             .iter()
@@ -102,17 +107,21 @@ pub fn trace_rate(scene: &Scene, rays: &[LoggedRay], threads: usize) -> (f64, us
             })
             .count()
     };
-    let t = Instant::now();
-    let hits = if threads <= 1 {
-        run(rays)
-    } else {
+    let pool = if threads > 1 {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
-            .expect("thread pool");
-        pool.install(|| rays.par_chunks(4096).map(run).sum())
+            .map_err(|e| format!("cannot start {threads} benchmark threads: {e}"))?;
+        Some(pool)
+    } else {
+        None
     };
-    (rays.len() as f64 / t.elapsed().as_secs_f64(), hits)
+    let t = Instant::now();
+    let hits = match &pool {
+        None => run(rays),
+        Some(pool) => pool.install(|| rays.par_chunks(4096).map(run).sum()),
+    };
+    Ok((rays.len() as f64 / t.elapsed().as_secs_f64(), hits))
 }
 
 pub fn median(mut v: Vec<f64>) -> f64 {
@@ -185,7 +194,7 @@ pub fn measure_integrator(
     }
     let render_time = t.elapsed().as_secs_f64();
     let log = tracer.log.take().unwrap_or_default();
-    let (rate, _) = trace_rate(scene, &log, 1);
+    let (rate, _) = trace_rate(scene, &log, 1)?;
     let trace_time = log.len() as f64 / rate;
     Ok(IntegratorFigures {
         label: if params.is_empty() {
@@ -216,7 +225,7 @@ mod tests {
         let s = height_field(10);
         assert_eq!(s.triangles.len(), 201);
         let rays = random_rays(&s, 1000, 1);
-        let (rate, hits) = trace_rate(&s, &rays, 1);
+        let (rate, hits) = trace_rate(&s, &rays, 1).unwrap();
         assert!(rate > 0.0 && hits > 0 && hits < 1000);
         let scene = Arc::new(s);
         let f = measure_integrator(&scene, "mis", &[], (16, 16), 0.05, 1).unwrap();

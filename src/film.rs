@@ -173,13 +173,7 @@ impl Film {
 
     /// Fewest passes over any band: the spp every pixel has.
     pub fn min_passes(&self) -> u64 {
-        let mut fewest = u64::MAX;
-        self.visit_bands(|b| fewest = fewest.min(b.passes));
-        if self.bands.is_empty() {
-            0
-        } else {
-            fewest
-        }
+        self.band_passes().into_iter().min().unwrap_or(0)
     }
 
     /// Mean of `layer` per pixel: camera samples over the samples kept, plus splats over the

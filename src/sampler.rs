@@ -365,15 +365,9 @@ mod x86 {
         // First coordinates: the index itself (van der Corput, kept reversed); second: Sobol's
         // second dimension, reversed.
         let values = _mm256_blend_epi32::<0b1111_0000>(index, sobol1_reversed(index));
-        let salt = _mm256_setr_epi32(
-            super::SALT[0] as i32,
-            super::SALT[0] as i32,
-            super::SALT[0] as i32,
-            super::SALT[0] as i32,
-            super::SALT[1] as i32,
-            super::SALT[1] as i32,
-            super::SALT[1] as i32,
-            super::SALT[1] as i32,
+        let salt = _mm256_set_m128i(
+            _mm_set1_epi32(super::SALT[1] as i32),
+            _mm_set1_epi32(super::SALT[0] as i32),
         );
         let seeds = hash(_mm256_xor_si256(pair_hash, salt));
         let points = reverse_bits(laine_karras(values, seeds));

@@ -74,35 +74,23 @@ impl TriangleBlock {
     fn lane(&self, lane: usize, o: Vec3, d: Vec3) -> Option<(f32, f32, f32)> {
         let at = |m: &[[f32; LANES]; 3]| Vec3::new(m[0][lane], m[1][lane], m[2][lane]);
         let (v0, e1, e2, ng) = (at(&self.v0), at(&self.e1), at(&self.e2), at(&self.ng));
+        // glam's scalar `Vec3` computes dot and cross products as the 8-wide test does (no
+        // fused multiply-adds, the same order): `portable_and_avx2_block_tests_agree` holds
+        // them to it.
         let c = v0 - o;
-        let r = cross(d, c);
-        let inv_det = 1.0 / dot(ng, d);
-        let u = dot(r, e2) * inv_det;
-        let v = dot(r, e1) * inv_det;
+        let r = d.cross(c);
+        let inv_det = 1.0 / ng.dot(d);
+        let u = r.dot(e2) * inv_det;
+        let v = r.dot(e1) * inv_det;
         let w = 1.0 - u - v;
         // One sign test for all three (a −0.0 counts as outside, as in obvhs).
         let outside = (u.to_bits() | v.to_bits() | w.to_bits()) & 0x8000_0000 != 0;
         if outside || inv_det == 0.0 || !inv_det.is_finite() {
             return None;
         }
-        let t = dot(ng, c) * inv_det;
+        let t = ng.dot(c) * inv_det;
         (t > 0.0).then_some((t, u, v))
     }
-}
-
-/// Dot and cross products spelled out, in the order the 8-wide test evaluates them.
-#[inline(always)]
-fn dot(a: Vec3, b: Vec3) -> f32 {
-    a.x * b.x + a.y * b.y + a.z * b.z
-}
-
-#[inline(always)]
-fn cross(a: Vec3, b: Vec3) -> Vec3 {
-    Vec3::new(
-        a.y * b.z - a.z * b.y,
-        a.z * b.x - a.x * b.z,
-        a.x * b.y - a.y * b.x,
-    )
 }
 
 /// The nearest hit in (0, t_max) among the lanes in `lanes` whose triangle is in neither

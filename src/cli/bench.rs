@@ -42,16 +42,13 @@ pub fn bench(o: &BenchOptions) -> Result<(), String> {
         format!("{threads} threads")
     );
     for (name, set) in [("closest-hit", &closest), ("shadow", &shadow)] {
-        let one = median(
-            (0..o.repeats)
-                .map(|_| trace_rate(&field, set, 1).0)
-                .collect(),
-        );
-        let all = median(
-            (0..o.repeats)
-                .map(|_| trace_rate(&field, set, threads).0)
-                .collect(),
-        );
+        let rate = |t: usize| -> Result<f64, String> {
+            let runs = (0..o.repeats)
+                .map(|_| trace_rate(&field, set, t).map(|(r, _)| r))
+                .collect::<Result<Vec<_>, _>>()?;
+            Ok(median(runs))
+        };
+        let (one, all) = (rate(1)?, rate(threads)?);
         println!(
             "  {:<12} {:>11.2} M/s {:>11.2} M/s",
             name,
