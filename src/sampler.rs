@@ -391,20 +391,67 @@ mod x86 {
 mod tests {
     use super::*;
 
-    /// The batched AVX2 stream is the scalar stream, bit for bit, at any starting dimension.
+    /// The AVX2 stream is the scalar stream, bit for bit, at any starting dimension: compared
+    /// by calling the AVX2 routine itself (`next_2d_array` falls back to the scalar one without
+    /// AVX2, which would compare the scalar stream with itself). Skipped, and said so, where the
+    /// processor has no AVX2; both paths are held to the net property below in any case.
     #[test]
     fn batched_and_sequential_sobol_agree() {
-        for (pixel, index) in [(0u64, 0u64), (7, 1), (12345, 99), (1 << 40, 1 << 20)] {
-            for skip in [0, 1, 3] {
-                let mut one = Sampler::new(SamplerKind::Sobol, 11, pixel, index);
-                let mut batch = Sampler::new(SamplerKind::Sobol, 11, pixel, index);
-                for _ in 0..skip {
-                    assert_eq!(one.next_1d(), batch.next_1d());
+        #[cfg(target_arch = "x86_64")]
+        if crate::simd::has_avx2_fma() {
+            for (pixel, index) in [(0u64, 0u64), (7, 1), (12345, 99), (1 << 40, 1 << 20)] {
+                for skip in [0, 1, 3] {
+                    let mut one = Sampler::new(SamplerKind::Sobol, 11, pixel, index);
+                    for _ in 0..skip {
+                        one.next_1d();
+                    }
+                    let (hash, rev, dim) = (one.pixel_hash, one.index_reversed, one.dimension);
+                    let seq: Vec<Vec2> = (0..8).map(|_| one.next_2d()).collect();
+                    // SAFETY: the processor has AVX2 (checked above).
+                    let simd = unsafe {
+                        let mut v = x86::sobol_4x2d(hash, rev, dim).to_vec();
+                        v.extend(x86::sobol_4x2d(hash, rev, dim + 8));
+                        v
+                    };
+                    assert_eq!(seq, simd, "pixel {pixel} index {index} skip {skip}");
                 }
-                let seq: Vec<Vec2> = (0..6).map(|_| one.next_2d()).collect();
-                let b: [Vec2; 6] = batch.next_2d_array();
-                assert_eq!(seq, b.to_vec(), "pixel {pixel} index {index} skip {skip}");
-                assert_eq!(one.next_1d(), batch.next_1d());
+            }
+            return;
+        }
+        eprintln!("NOTICE: no AVX2 on this processor: the AVX2 Sobol stream is not compared");
+    }
+
+    /// `next_2d_array`, whichever path it takes on this processor, gives the numbers of
+    /// `next_2d` in order, and each of its pairs over the first 2^k samples of a pixel is a
+    /// (0, k, 2)-net: the property the AVX2 path must keep, checked here by counting.
+    #[test]
+    fn batched_pairs_are_the_sequential_ones_and_nets() {
+        let k = 6u32;
+        let n = 1usize << k;
+        let arrays: Vec<[Vec2; 6]> = (0..n as u64)
+            .map(|i| {
+                let mut s = Sampler::new(SamplerKind::Sobol, 3, 77, i);
+                let mut t = Sampler::new(SamplerKind::Sobol, 3, 77, i);
+                let a: [Vec2; 6] = s.next_2d_array();
+                let b: Vec<Vec2> = (0..6).map(|_| t.next_2d()).collect();
+                assert_eq!(a.to_vec(), b);
+                a
+            })
+            .collect();
+        for pair in 0..6 {
+            for bx in 0..=k {
+                let (nx, ny) = (1usize << bx, 1usize << (k - bx));
+                let mut cells = vec![0u32; n];
+                for a in &arrays {
+                    let p = a[pair];
+                    let cx = ((p.x * nx as f32) as usize).min(nx - 1);
+                    let cy = ((p.y * ny as f32) as usize).min(ny - 1);
+                    cells[cy * nx + cx] += 1;
+                }
+                assert!(
+                    cells.iter().all(|&c| c == 1),
+                    "pair {pair}, shape {nx}x{ny}"
+                );
             }
         }
     }

@@ -20,6 +20,21 @@ fn from_json(v: &Value) -> Arc<Scene> {
 }
 
 /// Renders and checks the universal invariants: no dropped sample, every pixel finite and ≥ 0.
+fn clean_film(
+    scene: &Arc<Scene>,
+    name: &str,
+    params: &[(&str, &str)],
+    size: u32,
+    spp: u64,
+) -> Arc<bidirlab::film::Film> {
+    let (film, stats) = render(scene, settings(name, size, size, spp, params));
+    assert_eq!(stats.dropped, 0, "{name} {params:?} dropped samples");
+    for l in 0..film.layer_names().len() {
+        assert_all_finite(&film.snapshot(l));
+    }
+    film
+}
+
 fn clean_render(
     scene: &Arc<Scene>,
     name: &str,
@@ -27,11 +42,37 @@ fn clean_render(
     size: u32,
     spp: u64,
 ) -> LayerImage {
-    let (film, stats) = render(scene, settings(name, size, size, spp, params));
-    assert_eq!(stats.dropped, 0, "{name} {params:?} dropped samples");
-    let img = film.snapshot(0);
-    assert_all_finite(&img);
-    img
+    clean_film(scene, name, params, size, spp).snapshot(0)
+}
+
+/// The spp at which two 32×32 renders of the Cornell box can tell apart means that differ by
+/// the returned fraction over the pixels off the light (at 4.5 standard deviations of the
+/// difference): 2% for the strategies that sample the light, 3% for the plain average of both
+/// strategies (at three times the spp: half its weight is on BSDF sampling), 5% for BSDF
+/// sampling alone, which finds the small light only by chance.
+fn noise_level(name: &str, params: &[(&str, &str)]) -> (u64, f64) {
+    if bsdf_only(name, params) {
+        (6144, 0.05)
+    } else if params.contains(&("heuristic", "fixed:0.5")) {
+        (3072, 0.03)
+    } else {
+        (1024, 0.02)
+    }
+}
+
+/// The pixels that do not see the Cornell box's light (radiance 18) even in part: a pixel on
+/// its edge, hit or missed by each camera sample, carries most of the image mean's variance.
+fn off_the_light(img: LayerImage) -> impl Fn(u32, u32) -> bool {
+    move |x, y| img.get(x, y).max_element() < 2.0
+}
+
+/// True when every pixel is 0 or a whole number of `quantum`s: what a strategy gives when each
+/// of its samples either misses or finds the same exact contribution.
+fn quantised(img: &LayerImage, quantum: f32) -> bool {
+    img.pixels.iter().all(|p| {
+        let k = p.x / quantum;
+        (k - k.round()).abs() < 1e-3 && (p.y - p.x).abs() <= 1e-6 * p.x
+    })
 }
 
 fn max_relative_difference(a: &LayerImage, b: &LayerImage) -> f32 {
@@ -104,23 +145,40 @@ fn tiny_bright_light() {
         0.01,
     ));
     let scene = Arc::new(b.build());
+    // Straight below the light E = Le·A/d² = 1 (to 10⁻⁸ over the light and the 2.5 mm patch the
+    // camera sees), so the floor's radiance is ρ/π.
     let expected = 0.5 / std::f32::consts::PI;
+    let spp = 64;
+    // A BSDF-sampled ray finds 10⁻⁸ m² at 1 m with probability A/(π d²) ≈ 3·10⁻⁹: over this
+    // render's 4096 samples almost surely never (1.3·10⁻⁵), and a sample that does carries
+    // exactly its weight ρ times Le; its pixel then holds whole multiples of ρ·Le/spp.
+    let bsdf_quantum = 0.5 * 1e8 / spp as f32;
     for (name, params) in all_configurations() {
         let p: Vec<(&str, &str)> = params.iter().copied().chain([("max_depth", "2")]).collect();
-        let img = clean_render(&scene, name, &p, 8, 64);
+        let film = clean_film(&scene, name, &p, 8, spp);
+        let img = film.snapshot(0);
         let m = img.mean().x;
         let label = format!("{name} {params:?}");
+        let layer = |n: &str| film.snapshot(film.layer_index(n).unwrap());
         if bsdf_only(name, &params) {
-            // The BSDF strategy alone essentially never hits 1e-8 m²: (almost) black, finite.
-            assert!(m < 1e6, "{label}: a lucky hit must not explode: {m}");
+            assert!(quantised(&img, bsdf_quantum), "{label}: {m}");
         } else if params.contains(&("heuristic", "fixed:0.5")) {
             // The lecture's point about fixed weights: light sampling keeps only half its
-            // weight and BSDF sampling, which gets the other half, almost never finds the light.
-            // Unbiased in expectation, but at this spp the light half is what shows.
-            assert!(m >= 0.49 * expected && m < 1e6, "{label}: {m}");
+            // weight, and BSDF sampling, which gets the other half, almost never finds the
+            // light: the light half is exactly half the answer, the BSDF half 0 (or spikes).
+            let light = layer("weighted/light").mean().x;
+            assert!(
+                (light - 0.5 * expected).abs() < 1e-4 * expected,
+                "{label}: light half {light} vs {}",
+                0.5 * expected
+            );
+            assert!(
+                quantised(&layer("weighted/bsdf"), 0.5 * bsdf_quantum),
+                "{label}"
+            );
         } else {
             assert!(
-                (m - expected).abs() < 0.01 * expected,
+                (m - expected).abs() < 1e-4 * expected,
                 "{label}: {m} vs {expected}"
             );
         }
@@ -140,18 +198,13 @@ fn grazing_camera() {
         from_json(&v)
     };
     for (name, params) in all_configurations() {
-        let upper = |img: LayerImage| {
-            let mut top = LayerImage::new(img.width, img.height / 2);
-            top.pixels = img.pixels[..top.pixels.len()].to_vec();
-            top.mean()
-        };
-        let spp = if bsdf_only(name, &params) { 256 } else { 32 };
-        let ma = upper(clean_render(&at(-1.0), name, &params, 32, spp));
-        let mb = upper(clean_render(&at(-0.999), name, &params, 32, spp));
-        assert!(
-            ((ma - mb) / mb).abs().max_element() < 0.1,
-            "{name} {params:?}: {ma} vs {mb}"
-        );
+        let (spp, resolution) = noise_level(name, &params);
+        let fa = clean_film(&at(-1.0), name, &params, 32, 2 * spp);
+        let fb = clean_film(&at(-0.999), name, &params, 32, 2 * spp);
+        let keep = off_the_light(fa.snapshot(0));
+        let upper = |x, y| y < 16 && keep(x, y);
+        let (a, b) = (image_mean_and_se(&fa, upper), image_mean_and_se(&fb, upper));
+        assert_means_agree(a, b, resolution, &format!("grazing {name} {params:?}"));
     }
     v["nodes"][8]["rotation"] = json!([0.0, 1.0, 0.0, 0.0]); // facing away from the box
     let away = from_json(&v);
@@ -225,11 +278,16 @@ fn max_depth_one_and_one_thousand() {
             .copied()
             .chain([("max_depth", "1000")])
             .collect();
-        let a = clean_render(&scene, name, &deep, 32, 64).mean();
-        let b = clean_render(&scene, name, &params, 32, 64).mean();
-        assert!(
-            ((a - b) / b).abs().max_element() < 0.02,
-            "{name} {params:?}: {a} vs {b}"
+        let (spp, resolution) = noise_level(name, &params);
+        let fa = clean_film(&scene, name, &deep, 32, spp);
+        let fb = clean_film(&scene, name, &params, 32, spp);
+        let keep = off_the_light(fb.snapshot(0));
+        let (a, b) = (image_mean_and_se(&fa, &keep), image_mean_and_se(&fb, &keep));
+        assert_means_agree(
+            a,
+            b,
+            resolution,
+            &format!("depth 1000 vs 64 {name} {params:?}"),
         );
     }
 }
@@ -329,14 +387,13 @@ fn tiny_and_huge_scene_scales() {
     };
     let reference_scene = from_json(&base);
     for (name, params) in all_configurations() {
-        let spp = if bsdf_only(name, &params) { 64 } else { 16 };
-        let r = clean_render(&reference_scene, name, &params, 32, spp).mean();
+        let (spp, resolution) = noise_level(name, &params);
+        let fr = clean_film(&reference_scene, name, &params, 32, spp);
+        let keep = off_the_light(fr.snapshot(0));
+        let r = image_mean_and_se(&fr, &keep);
         for k in [1e-3, 1e3] {
-            let m = clean_render(&scaled(k), name, &params, 32, spp).mean();
-            assert!(
-                ((m - r) / r).abs().max_element() < 0.03,
-                "{name} {params:?} at scale {k}: {m} vs {r}"
-            );
+            let m = image_mean_and_se(&clean_film(&scaled(k), name, &params, 32, spp), &keep);
+            assert_means_agree(m, r, resolution, &format!("{name} {params:?} at scale {k}"));
         }
     }
 }

@@ -6,6 +6,20 @@ mod common;
 use common::*;
 use std::sync::Arc;
 
+/// The largest relative standard error a correct render of these 16×16-pixel, 128-spp furnaces
+/// gives, with a factor of two to spare. Measured over every configuration and both samplers:
+/// at most 7.6·10⁻⁵ while no path is long enough for Russian roulette (max depth ≤ 5: every
+/// bounce's weight is the albedo exactly, so only light selection and the tessellation vary),
+/// and at most 1.3·10⁻³ once roulette ends paths at random. A bug that adds noise cannot widen
+/// its own band beyond these: 4.5 standard errors are then at most ±0.09% and ±1.2%.
+fn furnace_se_bound(_integrator: &str, max_depth: u32) -> f64 {
+    if max_depth <= 5 {
+        2e-4
+    } else {
+        2.6e-3
+    }
+}
+
 fn check(furnace: Furnace, max_depth: u32) {
     let (scene, bias) = furnace.scene();
     let scene = Arc::new(scene);
@@ -28,10 +42,11 @@ fn check(furnace: Furnace, max_depth: u32) {
             }
             for c in 0..3 {
                 let (mean, se) = mean_and_standard_error(&img, c);
+                let se_bound = furnace_se_bound(name, max_depth) * expected;
                 let tol = 4.5 * se + bias * expected + 1e-6;
                 assert!(
-                    se < 0.02,
-                    "{label}: standard error {se} is too large to test anything"
+                    se <= se_bound,
+                    "{label}: standard error {se:.2e} is above what a correct render gives ({se_bound:.2e})"
                 );
                 assert!(
                     (mean - expected).abs() <= tol,

@@ -319,36 +319,50 @@ mod tests {
     use crate::sampler::Pcg32;
     use glam::Vec2;
 
-    /// Both block tests agree hit for hit (same lane, bit-identical distance) on random
-    /// triangles and rays, including rays through shared edges and skipped triangles.
-    #[test]
-    #[cfg(target_arch = "x86_64")]
-    fn portable_and_avx2_block_tests_agree() {
-        if !crate::simd::has_avx2_fma() {
-            eprintln!("NOTICE: no AVX2 here; only the portable test runs");
-            return;
+    /// Möller–Trumbore in f64 on one triangle's plane: an independent check of the f32 block
+    /// tests. Returns (t, the smallest barycentric) where the ray meets the plane at t > 0: a
+    /// hit when that barycentric is not negative.
+    fn reference_hit(p: [Vec3; 3], o: Vec3, d: Vec3) -> Option<(f64, f64)> {
+        let f = |v: Vec3| glam::DVec3::new(v.x as f64, v.y as f64, v.z as f64);
+        let (p0, p1, p2, o, d) = (f(p[0]), f(p[1]), f(p[2]), f(o), f(d));
+        let (e1, e2) = (p1 - p0, p2 - p0);
+        let h = d.cross(e2);
+        let det = e1.dot(h);
+        if det == 0.0 {
+            return None;
         }
+        let s = o - p0;
+        let u = s.dot(h) / det;
+        let q = s.cross(e1);
+        let v = d.dot(q) / det;
+        let t = e2.dot(q) / det;
+        let min_b = u.min(v).min(1.0 - u - v);
+        (t > 0.0).then_some((t, min_b))
+    }
+
+    /// Random blocks of triangles and rays, including rays through shared edges, skipped
+    /// triangles, lane masks and distance limits.
+    fn random_trials(
+        mut each: impl FnMut(usize, &TriangleBlock, &[[Vec3; 3]], u32, Vec3, Vec3, f32, [u32; 2]),
+    ) {
         let mut rng = Pcg32::new(5, 1);
         let mut rnd3 = || Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 2.0 - 1.0;
-        let mut hits = 0;
         for trial in 0..4000 {
             let mut block = TriangleBlock::default();
             let used = 1 + trial % 8;
-            let mut first = [Vec3::ZERO; 3];
+            let mut tris: Vec<[Vec3; 3]> = Vec::new();
             for lane in 0..used {
                 let mut p = [rnd3(), rnd3(), rnd3()];
                 if lane == 1 {
                     // Shares an edge with lane 0: a ray through it must hit only one.
-                    p = [first[1], first[0], rnd3()];
-                }
-                if lane == 0 {
-                    first = p;
+                    p = [tris[0][1], tris[0][0], rnd3()];
                 }
                 block.set(lane, p, 100 + lane as u32);
+                tris.push(p);
             }
             let o = rnd3() * 3.0;
             let target = if trial % 3 == 0 {
-                (first[0] + first[1]) * 0.5
+                (tris[0][0] + tris[0][1]) * 0.5
             } else {
                 rnd3()
             };
@@ -363,21 +377,86 @@ mod tests {
                 if trial % 2 == 0 { 100 } else { u32::MAX },
             ];
             let t_max = if trial % 4 == 0 { 2.0 } else { f32::INFINITY };
-            let portable = closest_in_block::<false>(&block, lanes, o, d, t_max, skip);
-            let first = closest_in_block::<true>(&block, lanes, o, d, t_max, skip);
+            each(trial, &block, &tris, lanes, o, d, t_max, skip);
+        }
+    }
+
+    /// The portable block test against f64 Möller–Trumbore triangle by triangle: the same
+    /// nearest lane and distance, except where the answer hangs on rounding (the ray within
+    /// 10⁻⁵ of an edge, or two lanes within 10⁻⁵ in distance), which must stay rare. This runs
+    /// on every processor.
+    #[test]
+    fn portable_block_test_matches_f64_brute_force() {
+        let (mut hits, mut close_calls) = (0, 0);
+        random_trials(|trial, block, tris, lanes, o, d, t_max, skip| {
+            let portable = closest_in_block::<false>(block, lanes, o, d, t_max, skip);
+            let any = closest_in_block::<true>(block, lanes, o, d, t_max, skip);
+            assert_eq!(any.is_some(), portable.is_some(), "trial {trial}");
+            let planes: Vec<(f64, f64, usize)> = (0..tris.len())
+                .filter(|&l| lanes & (1 << l) != 0 && !skip.contains(&(100 + l as u32)))
+                .filter_map(|l| reference_hit(tris[l], o, d).map(|(t, b)| (t, b, l)))
+                .filter(|&(t, _, _)| t < t_max as f64 * (1.0 + 1e-5))
+                .collect();
+            let mut candidates: Vec<(f64, f64, usize)> =
+                planes.iter().copied().filter(|c| c.1 >= 0.0).collect();
+            candidates.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let ambiguous = planes.iter().any(|c| c.1.abs() < 1e-5)
+                || candidates
+                    .windows(2)
+                    .any(|w| w[1].0 - w[0].0 < 1e-5 * w[0].0.max(1e-3))
+                || candidates
+                    .first()
+                    .is_some_and(|c| (c.0 - t_max as f64).abs() < 1e-5);
+            if ambiguous {
+                close_calls += 1;
+                return;
+            }
+            match (portable, candidates.first()) {
+                (None, None) => {}
+                (Some(h), Some(&(t, _, lane))) => {
+                    assert_eq!(h.lane, lane, "trial {trial}");
+                    assert!(
+                        ((h.t as f64) - t).abs() <= 1e-5 * t.max(1.0),
+                        "trial {trial}: {} vs {t}",
+                        h.t
+                    );
+                    hits += 1;
+                }
+                (a, b) => panic!("trial {trial}: portable {a:?}, f64 {b:?}"),
+            }
+        });
+        // A third of the rays are aimed at a shared edge: those are the close calls.
+        assert!(
+            hits > 400 && close_calls < 1000,
+            "{hits} hits, {close_calls} close calls"
+        );
+    }
+
+    /// The AVX2 block test is the portable one, hit for hit: same lane, bit-identical
+    /// distance and barycentrics. Skipped, and said so, where the processor has no AVX2.
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    fn portable_and_avx2_block_tests_agree() {
+        if !crate::simd::has_avx2_fma() {
+            eprintln!("NOTICE: no AVX2 on this processor: the AVX2 block test is not compared (the portable one is checked by portable_block_test_matches_f64_brute_force)");
+            return;
+        }
+        let mut hits = 0;
+        random_trials(|trial, block, _, lanes, o, d, t_max, skip| {
+            let portable = closest_in_block::<false>(block, lanes, o, d, t_max, skip);
+            let first = closest_in_block::<true>(block, lanes, o, d, t_max, skip);
             // SAFETY: the processor has AVX2 and FMA (checked above).
             let (simd, simd_first) = unsafe {
                 let r = x86::RayLanes::new(o, d);
                 (
-                    x86::closest_in_block::<false>(&block, lanes, &r, t_max, skip),
-                    x86::closest_in_block::<true>(&block, lanes, &r, t_max, skip),
+                    x86::closest_in_block::<false>(block, lanes, &r, t_max, skip),
+                    x86::closest_in_block::<true>(block, lanes, &r, t_max, skip),
                 )
             };
             assert_eq!(portable, simd, "trial {trial}");
             assert_eq!(first, simd_first, "trial {trial}");
-            assert_eq!(first.is_some(), portable.is_some());
             hits += portable.is_some() as u32;
-        }
+        });
         assert!(hits > 500, "{hits}");
     }
 

@@ -103,16 +103,8 @@ impl PathTracer {
             return 1.0; // only this strategy can make the path
         }
         match h {
-            Heuristic::Balance => pdf_this / (pdf_this + pdf_other),
-            Heuristic::Power => {
-                // Scaled so that huge or tiny densities neither overflow nor underflow.
-                let r = pdf_other / pdf_this;
-                if r.is_finite() {
-                    1.0 / (1.0 + r * r)
-                } else {
-                    0.0
-                }
-            }
+            Heuristic::Balance => ratio_weight(pdf_other / pdf_this, 1),
+            Heuristic::Power => ratio_weight(pdf_other / pdf_this, 2),
             Heuristic::Fixed(w) => {
                 if this_is_bsdf {
                     w
@@ -301,7 +293,78 @@ impl PathTracer {
     }
 }
 
+/// The balance (β = 1) or power (β = 2) heuristic weight p^β / (p^β + q^β) written as
+/// 1 / (1 + r^β) with r = q / p, so that huge or tiny densities neither overflow nor
+/// underflow: p = ∞ against a finite q gives 1 (not ∞/∞), p = q = 10³⁸ gives ½ each (their
+/// sum would overflow and leave both weights 0), p = 0 gives 0. When both densities are
+/// infinite (or both zero) the ratio is undefined and both strategies get ½, so the two
+/// weights of a path still sum to one.
+#[inline]
+pub fn ratio_weight(r: f32, beta: i32) -> f32 {
+    if r.is_nan() {
+        return 0.5;
+    }
+    let rb = if beta == 1 { r } else { r * r };
+    if rb.is_finite() {
+        1.0 / (1.0 + rb)
+    } else {
+        0.0
+    }
+}
+
 /// The sampler a parameter set asks for.
 pub fn sampler_kind(p: &ParamValues) -> SamplerKind {
     SamplerKind::parse(p.get("sampler")).unwrap_or(SamplerKind::Sobol)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Both heuristics at the ends of f32: the two weights of a path are finite, in [0, 1] and
+    /// sum to one, and an infinite or overwhelming density takes all the weight.
+    #[test]
+    fn heuristics_hold_at_overflow_and_zero() {
+        let values = [
+            0.0,
+            1e-38,
+            1e-30,
+            1.0,
+            3.0,
+            1e30,
+            1e38,
+            f32::MAX,
+            f32::INFINITY,
+        ];
+        for h in [Heuristic::Balance, Heuristic::Power] {
+            for &p in &values {
+                for &q in &values {
+                    let a = PathTracer::mis_weight(h, p, q, true);
+                    let b = PathTracer::mis_weight(h, q, p, false);
+                    let label = format!("{h:?} p {p:e} q {q:e}: {a} + {b}");
+                    assert!(
+                        (0.0..=1.0).contains(&a) && (0.0..=1.0).contains(&b),
+                        "{label}"
+                    );
+                    if p > 0.0 && q > 0.0 {
+                        assert!((a + b - 1.0).abs() < 1e-6, "{label}");
+                    }
+                }
+            }
+            let w = |p, q| PathTracer::mis_weight(h, p, q, true);
+            assert_eq!(w(f32::INFINITY, 1.0), 1.0);
+            assert_eq!(w(1.0, f32::INFINITY), 0.0);
+            assert_eq!(w(1e38, 1e38), 0.5);
+            assert_eq!(w(f32::MAX, f32::MAX), 0.5);
+            assert_eq!(w(f32::INFINITY, f32::INFINITY), 0.5);
+            assert_eq!(w(0.0, 1.0), 0.0);
+            assert_eq!(w(1.0, 0.0), 1.0);
+            assert_eq!(w(0.0, 0.0), 1.0); // only this strategy can make the path
+        }
+        // The balance heuristic is p / (p + q) where that does not overflow.
+        let w = PathTracer::mis_weight(Heuristic::Balance, 3.0, 1.0, true);
+        assert!((w - 0.75).abs() < 1e-7);
+        let w = PathTracer::mis_weight(Heuristic::Power, 3.0, 1.0, true);
+        assert!((w - 0.9).abs() < 1e-7);
+    }
 }

@@ -52,18 +52,34 @@ impl Distribution1D {
         self.buckets.is_empty()
     }
 
-    /// Returns (index, probability): `u_bucket` picks a bucket, `u_coin` decides between it
-    /// and its alias. Two numbers, not one split in two, because an f32 has 24 bits: with a
-    /// million entries a single number would leave the coin 4 bits, biasing the choice.
+    /// Returns (index, probability). The two numbers are joined into one 48-bit integer
+    /// `x` (`u_bucket` gives the high 24 bits, `u_coin` the low 24; the samplers' numbers are
+    /// multiples of 2⁻²⁴), and `x·n / 2⁴⁸` is read as a fixed-point number: its integer part is
+    /// the bucket and its fraction the coin between the bucket and its alias (the fraction is
+    /// uniform within a bucket because `x` is). Each bucket is then drawn by ⌊2⁴⁸/n⌋ or
+    /// ⌈2⁴⁸/n⌉ values of `x`, a relative error below n/2⁴⁸ (4·10⁻⁹ for a million lights).
+    /// Picking the bucket from one 24-bit number instead gave bucket i the ⌊(i+1)·2²⁴/n⌋ −
+    /// ⌊i·2²⁴/n⌋ inputs that land on it, which is 1/n only when n is a power of two: at 10⁶
+    /// lights the pmf was off by −4.6% to +1.3% per light, and above 2²⁴ lights some could
+    /// never be drawn.
     #[inline]
     pub fn sample(&self, u_bucket: f32, u_coin: f32) -> Option<(usize, f32)> {
         let n = self.buckets.len();
         if n == 0 {
             return None;
         }
-        let i = ((u_bucket * n as f32) as usize).min(n - 1);
+        const SCALE: f32 = (1u32 << 24) as f32;
+        let bits = |u: f32| ((u * SCALE) as u64).min((1 << 24) - 1);
+        let x = (bits(u_bucket) << 24) | bits(u_coin);
+        let fixed = x as u128 * n as u128;
+        let i = ((fixed >> 48) as usize).min(n - 1);
+        let coin = (fixed as u64 & ((1 << 48) - 1)) as f64 * (1.0 / (1u64 << 48) as f64);
         let (keep, alias) = self.buckets[i];
-        let chosen = if u_coin < keep { i } else { alias as usize };
+        let chosen = if coin < keep as f64 {
+            i
+        } else {
+            alias as usize
+        };
         let p = self.pmf[chosen];
         (p > 0.0).then_some((chosen, p))
     }
@@ -98,28 +114,48 @@ mod tests {
         assert!(Distribution1D::new(&[0.0, 0.0]).sample(0.5, 0.5).is_none());
     }
 
-    /// A million non-uniform weights: per block of 4096 entries the chosen frequency matches
-    /// the block's probability within four standard deviations (the case one shared random
-    /// number got wrong).
+    /// Per light, not pooled: at n = 10⁶ + 1 and 3·10⁶ non-uniform weights, the counts of
+    /// tens of millions of draws (from the samplers' own 24-bit numbers) pass a χ² test
+    /// against n·pmf, each light on its own. A pmf off by a percent or two per light (what a
+    /// bucket drawn from one 24-bit number gave) moves the statistic by tens of its standard
+    /// deviations; pooled blocks of thousands of lights averaged that away.
     #[test]
-    fn a_million_entries_are_chosen_in_proportion() {
-        let n = 1 << 20;
-        let w: Vec<f32> = (0..n).map(|i| 1.0 + ((i * 7919) % 13) as f32).collect();
-        let d = Distribution1D::new(&w);
-        let draws = 4_000_000;
-        let mut counts = vec![0u32; n >> 12];
-        let mut rng = crate::sampler::Pcg32::new(5, 3);
-        for _ in 0..draws {
-            let (i, _) = d.sample(rng.next_f32(), rng.next_f32()).unwrap();
-            counts[i >> 12] += 1;
-        }
-        for (b, &c) in counts.iter().enumerate() {
-            let p: f64 = (b << 12..(b + 1) << 12).map(|i| d.pmf(i) as f64).sum();
-            let expected = p * draws as f64;
-            let sd = (expected * (1.0 - p)).sqrt();
+    fn every_one_of_millions_of_lights_is_chosen_with_its_pmf() {
+        use rayon::prelude::*;
+        for (n, draws) in [(1_000_001usize, 40_000_000u64), (3_000_000, 60_000_000)] {
+            let w: Vec<f32> = (0..n).map(|i| 1.0 + ((i * 7919) % 13) as f32).collect();
+            let d = Distribution1D::new(&w);
+            let chunks = 64u64;
+            let counts = (0..chunks)
+                .into_par_iter()
+                .map(|c| {
+                    let mut rng = crate::sampler::Pcg32::new(5, c);
+                    let mut counts = vec![0u32; n];
+                    for _ in 0..draws / chunks {
+                        let (i, p) = d.sample(rng.next_f32(), rng.next_f32()).unwrap();
+                        debug_assert_eq!(p, d.pmf(i));
+                        counts[i] += 1;
+                    }
+                    counts
+                })
+                .reduce_with(|mut a, b| {
+                    a.iter_mut().zip(b).for_each(|(x, y)| *x += y);
+                    a
+                })
+                .unwrap();
+            // Pearson's statistic; for Poisson counts each term has mean 1 and variance
+            // 2 + 1/e (so small expected counts are accounted for exactly).
+            let (mut chi2, mut var) = (0.0f64, 0.0f64);
+            for (i, &c) in counts.iter().enumerate() {
+                let e = d.pmf(i) as f64 * draws as f64;
+                chi2 += (c as f64 - e).powi(2) / e;
+                var += 2.0 + 1.0 / e;
+            }
+            let z = (chi2 - n as f64) / var.sqrt();
+            println!("{n} lights, {draws} draws: chi2 {chi2:.0}, z {z:.2}");
             assert!(
-                (c as f64 - expected).abs() < 4.0 * sd,
-                "block {b}: {c} vs {expected:.0} ± {sd:.0}"
+                z.abs() < 5.0,
+                "{n} lights: chi2 {chi2:.0} is {z:.1} sd from {n}"
             );
         }
     }

@@ -1,6 +1,8 @@
 //! Scene builders and statistics shared by the integration tests.
 #![allow(dead_code)]
 
+pub mod blocks;
+
 use bidirlab::camera::Camera;
 use bidirlab::film::{Film, LayerImage};
 use bidirlab::scene::{Material, PunctualLight, Scene, SceneBuilder};
@@ -222,4 +224,178 @@ pub fn assert_all_finite(img: &LayerImage) {
 /// Configurations that find light by BSDF sampling alone (noisier on small lights).
 pub fn bsdf_only(name: &str, params: &[(&str, &str)]) -> bool {
     name == "naive" || params.contains(&("heuristic", "fixed:1"))
+}
+
+/// Standard base64 (RFC 4648, with padding), for glTF data URIs written by tests.
+pub fn base64(bytes: &[u8]) -> String {
+    const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
+    for chunk in bytes.chunks(3) {
+        let b = [
+            chunk[0],
+            *chunk.get(1).unwrap_or(&0),
+            *chunk.get(2).unwrap_or(&0),
+        ];
+        let n = (b[0] as u32) << 16 | (b[1] as u32) << 8 | b[2] as u32;
+        for k in 0..4 {
+            if k <= chunk.len() {
+                out.push(ALPHABET[(n >> (18 - 6 * k) & 63) as usize] as char);
+            } else {
+                out.push('=');
+            }
+        }
+    }
+    out
+}
+
+/// A glTF 2.0 document (one embedded buffer) of flat quads: each is four corners, wound
+/// counter-clockwise around its front normal, and a material index into `materials`. The
+/// camera node gets `camera_node`'s transform (translation, rotation) and `yfov`.
+pub fn quads_gltf(
+    quads: &[([[f32; 3]; 4], usize)],
+    materials: serde_json::Value,
+    camera_node: serde_json::Value,
+    yfov: f32,
+) -> serde_json::Value {
+    use serde_json::json;
+    let mut bin = Vec::new();
+    let (mut views, mut accessors, mut primitives) = (vec![], vec![], vec![]);
+    for (corners, material) in quads {
+        let offset = bin.len();
+        corners
+            .iter()
+            .flatten()
+            .for_each(|f| bin.extend(f.to_le_bytes()));
+        let normal = {
+            let p: Vec<Vec3> = corners.iter().map(|c| Vec3::from(*c)).collect();
+            (p[1] - p[0]).cross(p[2] - p[0]).normalize()
+        };
+        for _ in 0..4 {
+            normal
+                .to_array()
+                .iter()
+                .for_each(|f| bin.extend(f.to_le_bytes()));
+        }
+        [0u32, 1, 2, 0, 2, 3]
+            .iter()
+            .for_each(|i| bin.extend(i.to_le_bytes()));
+        let (min, max) = corners.iter().fold(
+            (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+            |(lo, hi), c| (lo.min(Vec3::from(*c)), hi.max(Vec3::from(*c))),
+        );
+        let a = accessors.len();
+        views.push(json!({ "buffer": 0, "byteOffset": offset, "byteLength": 48 }));
+        views.push(json!({ "buffer": 0, "byteOffset": offset + 48, "byteLength": 48 }));
+        views.push(json!({ "buffer": 0, "byteOffset": offset + 96, "byteLength": 24 }));
+        accessors.push(
+            json!({ "bufferView": a, "componentType": 5126, "count": 4, "type": "VEC3",
+                               "min": min.to_array(), "max": max.to_array() }),
+        );
+        accessors.push(
+            json!({ "bufferView": a + 1, "componentType": 5126, "count": 4, "type": "VEC3" }),
+        );
+        accessors.push(
+            json!({ "bufferView": a + 2, "componentType": 5125, "count": 6, "type": "SCALAR" }),
+        );
+        primitives.push(
+            json!({ "attributes": { "POSITION": a, "NORMAL": a + 1 }, "indices": a + 2,
+                                "material": material }),
+        );
+    }
+    let mut camera = camera_node;
+    camera["camera"] = json!(0);
+    json!({
+        "asset": { "version": "2.0" },
+        "extensionsUsed": ["KHR_materials_emissive_strength", "KHR_materials_transmission", "KHR_materials_ior"],
+        "scene": 0,
+        "scenes": [{ "nodes": [0, 1] }],
+        "nodes": [{ "mesh": 0 }, camera],
+        "cameras": [{ "type": "perspective", "perspective": { "yfov": yfov, "znear": 0.01 } }],
+        "meshes": [{ "primitives": primitives }],
+        "materials": materials,
+        "buffers": [{ "byteLength": bin.len(),
+                      "uri": format!("data:application/octet-stream;base64,{}", base64(&bin)) }],
+        "bufferViews": views,
+        "accessors": accessors,
+    })
+}
+
+/// glTF materials of SCENES.md's models.
+pub mod gltf_material {
+    use serde_json::{json, Value};
+
+    pub fn lambert(albedo: f32) -> Value {
+        json!({ "pbrMetallicRoughness": { "baseColorFactor": [albedo, albedo, albedo, 1.0],
+                "metallicFactor": 0.0, "roughnessFactor": 1.0 } })
+    }
+
+    pub fn mirror(reflectance: f32) -> Value {
+        json!({ "pbrMetallicRoughness": { "baseColorFactor": [reflectance, reflectance, reflectance, 1.0],
+                "metallicFactor": 1.0, "roughnessFactor": 0.0 } })
+    }
+
+    pub fn glass(ior: f32) -> Value {
+        json!({ "pbrMetallicRoughness": { "baseColorFactor": [1.0, 1.0, 1.0, 1.0],
+                "metallicFactor": 0.0, "roughnessFactor": 0.0 },
+                "extensions": { "KHR_materials_transmission": { "transmissionFactor": 1.0 },
+                                "KHR_materials_ior": { "ior": ior } } })
+    }
+
+    /// A pure emitter of radiance `le` (black base colour): the factor scaled into [0, 1]
+    /// and the rest as KHR_materials_emissive_strength.
+    pub fn emitter(le: [f32; 3]) -> Value {
+        let strength = le.iter().cloned().fold(0.0f32, f32::max).max(1e-30);
+        json!({ "pbrMetallicRoughness": { "baseColorFactor": [0.0, 0.0, 0.0, 1.0],
+                "metallicFactor": 0.0, "roughnessFactor": 1.0 },
+                "emissiveFactor": [le[0] / strength, le[1] / strength, le[2] / strength],
+                "extensions": { "KHR_materials_emissive_strength": { "emissiveStrength": strength } } })
+    }
+}
+
+/// Mean over the pixels `keep` selects of the image layer, per channel, with its standard
+/// error from each pixel's own sample variance (pixels are independent: each has its own
+/// sample stream).
+pub fn image_mean_and_se(film: &Film, keep: impl Fn(u32, u32) -> bool) -> ([f64; 3], [f64; 3]) {
+    let (img, var) = (film.snapshot(0), film.variance_of_mean());
+    let (mut sum, mut v, mut n) = ([0.0f64; 3], [0.0f64; 3], 0.0f64);
+    for y in 0..img.height {
+        for x in 0..img.width {
+            if !keep(x, y) {
+                continue;
+            }
+            n += 1.0;
+            for c in 0..3 {
+                sum[c] += img.get(x, y)[c] as f64;
+                v[c] += var.get(x, y)[c] as f64;
+            }
+        }
+    }
+    let n = n.max(1.0);
+    (sum.map(|s| s / n), v.map(|v| v.sqrt() / n))
+}
+
+/// Asserts that two renders' means (with standard errors) agree within 4.5 standard errors of
+/// their difference, and that the test can see a `resolution` relative difference at all
+/// (4.5 standard errors of the difference below it).
+pub fn assert_means_agree(
+    a: ([f64; 3], [f64; 3]),
+    b: ([f64; 3], [f64; 3]),
+    resolution: f64,
+    label: &str,
+) {
+    for c in 0..3 {
+        let sd = (a.1[c].powi(2) + b.1[c].powi(2)).sqrt();
+        let scale = a.0[c].abs().max(b.0[c].abs());
+        assert!(
+            4.5 * sd <= resolution * scale + 1e-12,
+            "{label} channel {c}: too noisy to see a {:.1}% difference (sd {sd:.2e} of {scale:.3e})",
+            100.0 * resolution
+        );
+        assert!(
+            (a.0[c] - b.0[c]).abs() <= 4.5 * sd + 1e-7 * scale,
+            "{label} channel {c}: {} vs {} (sd of the difference {sd:.2e})",
+            a.0[c],
+            b.0[c]
+        );
+    }
 }
