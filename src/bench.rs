@@ -7,10 +7,11 @@
 
 use crate::camera::Camera;
 use crate::math::square_to_uniform_sphere;
-use crate::render::{LoggedRay, Tracer};
-use crate::sampler::{Pcg32, Sampler, SamplerKind};
+use crate::render::{record_rays, PassContext};
+use crate::sampler::{Pcg32, SamplerKind};
 use crate::scene::{Material, Scene, SceneBuilder};
 use crate::session::{render_blocking, RenderSettings};
+use crate::tracer::LoggedRay;
 use crate::Color;
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
@@ -165,35 +166,20 @@ pub fn measure_integrator(
         sps.push(st.samples_per_second());
         rps.push(st.rays_per_second());
     }
-    // Replay: one pass of 64×64 on this thread, with the rays recorded.
+    // Replay: four passes of 64×64 (the camera phase on this thread), with the rays recorded.
     let (integ, values) = crate::integrators::create(integrator, params)?;
     let kind = SamplerKind::parse(values.get("sampler")).unwrap_or(SamplerKind::Sobol);
-    let layers = integ.layers().len();
-    let mut out = vec![Color::ZERO; layers];
     let (w, h) = (64u32, 64u32);
-    let rays = scene.camera.raster_to_rays(Vec2::new(w as f32, h as f32));
-    let mut tracer = Tracer::new(scene);
-    tracer.log = Some(Vec::new());
+    let ctx = PassContext {
+        scene,
+        integrator: integ.as_ref(),
+        camera: scene.camera,
+        sampler: kind,
+        seed: 99,
+    };
     let t = Instant::now();
-    for pass in 0..4u64 {
-        for y in 0..h {
-            for x in 0..w {
-                let mut sampler = Sampler::new(kind, 99, (y * w + x) as u64, pass);
-                let raster = Vec2::new(x as f32, y as f32) + sampler.next_2d();
-                out.fill(Color::ZERO);
-                integ.radiance(
-                    &mut tracer,
-                    rays.origin,
-                    rays.direction(raster),
-                    u32::MAX,
-                    &mut sampler,
-                    &mut out,
-                );
-            }
-        }
-    }
+    let (log, samples) = record_rays(&ctx, w, h, 4);
     let render_time = t.elapsed().as_secs_f64();
-    let log = tracer.log.take().unwrap_or_default();
     let (rate, _) = trace_rate(scene, &log, 1)?;
     let trace_time = log.len() as f64 / rate;
     Ok(IntegratorFigures {
@@ -211,7 +197,7 @@ pub fn measure_integrator(
         },
         samples_per_second: median(sps.clone()),
         rays_per_second: median(rps),
-        rays_per_sample: log.len() as f64 / (4 * w * h) as f64,
+        rays_per_sample: log.len() as f64 / samples as f64,
         trace_share: (trace_time / render_time).min(1.0),
     })
 }

@@ -95,6 +95,66 @@ impl Camera {
     }
 }
 
+/// A point seen by the camera: where it lands on the raster, and the direction, distance and
+/// angle that join it to the pinhole. What a light-path vertex connects through.
+#[derive(Clone, Copy, Debug)]
+pub struct CameraConnection {
+    pub raster: Vec2,
+    /// Unit direction from the point towards the pinhole.
+    pub to_camera: Vec3,
+    pub distance: f32,
+    /// Cosine between the camera's forward axis and the direction into the camera.
+    pub cos_camera: f32,
+    /// Solid-angle density, at the pinhole, of the camera ray through this point when pixels are
+    /// sampled uniformly with one sample per pixel (see [`Camera::pdf_dir`]).
+    pub pdf_dir: f32,
+}
+
+impl Camera {
+    /// The distance of an image plane on which every pixel of a `size` image has unit area:
+    /// h / (2 tan(yfov/2)) (square pixels; SmallVCM's `mImagePlaneDist`).
+    #[inline]
+    pub fn image_plane_distance(&self, size: Vec2) -> f32 {
+        size.y / (2.0 * (0.5 * self.yfov).tan())
+    }
+
+    /// Solid-angle density of a camera ray at angle θ to the axis when its raster position is
+    /// uniform over a pixel: on the unit-pixel image plane at distance d the point is at
+    /// distance d/cos θ and the plane is tilted by θ, so p(ω) = (d/cos θ)² / cos θ = d²/cos³θ.
+    /// It is also the pinhole's importance per pixel times cos θ: W_e = d²/cos⁴θ, so that a
+    /// light-path vertex's contribution to its pixel is β·f·|cos θ_surface|·W_e·cos θ / r²
+    /// (pbrt-v4 §5.2.3, written per pixel; SmallVCM's `ConnectToCamera`).
+    #[inline]
+    pub fn pdf_dir(image_plane_distance: f32, cos_camera: f32) -> f32 {
+        let d = image_plane_distance;
+        if cos_camera <= 0.0 {
+            0.0
+        } else {
+            d * d / (cos_camera * cos_camera * cos_camera)
+        }
+    }
+
+    /// Joins a world point to the camera: None when it is behind the camera or off the image.
+    #[inline]
+    pub fn connect(&self, p: Vec3, size: Vec2) -> Option<CameraConnection> {
+        let raster = self.raster_position(p, size)?;
+        let d = self.position - p;
+        let distance = d.length();
+        if !(distance > 0.0) {
+            return None;
+        }
+        let to_camera = d / distance;
+        let cos_camera = -to_camera.dot(self.forward);
+        Some(CameraConnection {
+            raster,
+            to_camera,
+            distance,
+            cos_camera,
+            pdf_dir: Self::pdf_dir(self.image_plane_distance(size), cos_camera),
+        })
+    }
+}
+
 /// Primary-ray directions for one image size: a point of the raster maps linearly onto the
 /// image plane at distance 1.
 #[derive(Clone, Copy, Debug)]
@@ -130,5 +190,39 @@ mod tests {
             assert!((cam.raster_position(p, size).unwrap() - r).length() < 1e-3);
         }
         assert!(cam.raster_position(cam.position + Vec3::Z, size).is_none());
+    }
+
+    /// The per-pixel direction density is right: with raster positions uniform over the whole
+    /// image its density is p/(w·h), so E[w·h/p] is the solid angle the image covers, which for
+    /// a rectangular pyramid of half-angles a, b is 4·asin(sin a · sin b).
+    #[test]
+    fn per_pixel_direction_density_matches_the_image_solid_angle() {
+        let cam = Camera::look_at(Vec3::ZERO, -Vec3::Z, Vec3::Y, 0.9);
+        let size = Vec2::new(40.0, 30.0);
+        let d = cam.image_plane_distance(size);
+        let rays = cam.raster_to_rays(size);
+        let mut rng = crate::sampler::Pcg32::new(3, 3);
+        let n = 200_000;
+        let mut sum = 0.0f64;
+        for _ in 0..n {
+            let r = Vec2::new(rng.next_f32() * size.x, rng.next_f32() * size.y);
+            let cos = rays.direction(r).dot(cam.forward);
+            sum += (size.x * size.y / Camera::pdf_dir(d, cos)) as f64;
+        }
+        let tan_b = (0.45f64).tan();
+        let (a, b) = ((tan_b * 40.0 / 30.0).atan(), 0.45f64);
+        let exact = 4.0 * (a.sin() * b.sin()).asin();
+        assert!(
+            (sum / n as f64 / exact - 1.0).abs() < 2e-3,
+            "{} vs {exact}",
+            sum / n as f64
+        );
+        // A connection finds the pixel the point projects to, and the way back to the pinhole.
+        let p = Vec3::new(0.3, -0.2, -2.0);
+        let c = cam.connect(p, size).unwrap();
+        assert!((p + c.to_camera * c.distance - cam.position).length() < 1e-5);
+        let back = rays.direction(c.raster);
+        assert!((back + c.to_camera).length() < 1e-5);
+        assert!((c.cos_camera - back.dot(cam.forward)).abs() < 1e-6);
     }
 }

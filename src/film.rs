@@ -4,10 +4,11 @@
 //! layers after it. A sample with a NaN or infinite value in any layer is dropped whole and
 //! counted, never stored; each pixel divides by the samples it actually kept.
 //!
-//! Light-path methods splat into a [`SplatBuffer`] per thread, merged with
-//! [`Film::add_splats`] into sums of their own, divided by the number of light passes
-//! ([`Film::count_splat_pass`]), so a pause in the middle of a pass cannot scale the splats of
-//! one band differently from another's.
+//! Light-path methods splat into a [`SplatBuffer`] per thread; a pass's buffers are merged at
+//! once with [`Film::add_splat_pass`] into sums of their own, divided by the number of light
+//! passes, so a pause in the middle of a pass cannot scale the splats of one band differently
+//! from another's. A pixel's value is its camera samples' mean plus its splats' mean per pass,
+//! in every layer.
 
 use crate::Color;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -16,9 +17,6 @@ use std::sync::{Mutex, MutexGuard, TryLockError};
 /// Rows per band: small enough that cancelling or snapshotting waits little, large enough that
 /// a band is worth a task.
 pub const BAND_ROWS: u32 = 4;
-
-/// The most layers an integrator may declare (the per-sample value buffer is on the stack).
-pub const MAX_LAYERS: usize = 16;
 
 pub struct Band {
     pub y0: u32,
@@ -29,8 +27,10 @@ pub struct Band {
     squares: Vec<f64>,
     /// Samples kept per pixel.
     counts: Vec<u64>,
-    /// Light-path splats, laid out as `sums`.
-    splats: Vec<f64>,
+    /// Light-path splats per layer (pixel-major RGB), each allocated when first splatted to.
+    splats: Vec<Vec<f64>>,
+    /// Σ over passes of the square of a pass's image-layer splat, per pixel and channel.
+    splat_squares: Vec<f64>,
     /// Complete passes over this band.
     pub passes: u64,
 }
@@ -72,13 +72,9 @@ impl LayerImage {
 }
 
 impl Film {
-    /// A film with the given layers (at least the image; at most [`MAX_LAYERS`]).
+    /// A film with the given layers (at least the image).
     pub fn new(width: u32, height: u32, layers: Vec<String>) -> Self {
-        assert!(
-            !layers.is_empty() && layers.len() <= MAX_LAYERS,
-            "a film has 1 to {MAX_LAYERS} layers, not {}",
-            layers.len()
-        );
+        assert!(!layers.is_empty(), "a film has at least the image layer");
         let stride = layers.len() * 3;
         let bands = (0..height.div_ceil(BAND_ROWS))
             .map(|b| {
@@ -91,7 +87,8 @@ impl Film {
                     sums: vec![0.0; n * stride],
                     squares: vec![0.0; n * 3],
                     counts: vec![0; n],
-                    splats: Vec::new(),
+                    splats: vec![Vec::new(); layers.len()],
+                    splat_squares: Vec::new(),
                     passes: 0,
                 })
             })
@@ -201,8 +198,9 @@ impl Film {
                 let n = band.counts[p];
                 let inv = if n > 0 { 1.0 / n as f64 } else { 0.0 };
                 let mut c = [0.0f32; 3];
+                let splats = &band.splats[layer];
                 for (k, ck) in c.iter_mut().enumerate() {
-                    let splat = band.splats.get(at + k).copied().unwrap_or(0.0);
+                    let splat = splats.get(p * 3 + k).copied().unwrap_or(0.0);
                     *ck = (band.sums[at + k] * inv + splat * inv_splat) as f32;
                 }
                 img.pixels[base + p] = Color::from(c);
@@ -211,23 +209,35 @@ impl Film {
         complete.then_some(img)
     }
 
-    /// Per-pixel variance of the image layer's mean of camera samples (sample variance / n),
-    /// for error bars.
+    /// Per-pixel variance of the image layer's mean, for error bars: the camera samples'
+    /// sample variance over their count, plus (for light-path methods) the variance of a
+    /// pass's splats over the number of passes (the two parts come from different light
+    /// sub-paths, so they are taken as independent).
     pub fn variance_of_mean(&self) -> LayerImage {
         let mut img = LayerImage::new(self.width, self.height);
         let stride = self.layers.len() * 3;
+        let passes = self.splat_passes.load(Ordering::Acquire) as f64;
         self.visit_bands(|band| {
             let base = (band.y0 * self.width) as usize;
             for p in 0..(band.rows * self.width) as usize {
                 let n = band.counts[p] as f64;
-                if n < 2.0 {
-                    continue;
-                }
                 let mut v = [0.0f32; 3];
                 for (c, vc) in v.iter_mut().enumerate() {
-                    let mean = band.sums[p * stride + c] / n;
-                    let var = (band.squares[p * 3 + c] / n - mean * mean).max(0.0) * n / (n - 1.0);
-                    *vc = (var / n) as f32;
+                    let mut var_of_mean = 0.0;
+                    if n >= 2.0 {
+                        let mean = band.sums[p * stride + c] / n;
+                        let var =
+                            (band.squares[p * 3 + c] / n - mean * mean).max(0.0) * n / (n - 1.0);
+                        var_of_mean += var / n;
+                    }
+                    if passes >= 2.0 && !band.splat_squares.is_empty() {
+                        let mean = band.splats[0][p * 3 + c] / passes;
+                        let var = (band.splat_squares[p * 3 + c] / passes - mean * mean).max(0.0)
+                            * passes
+                            / (passes - 1.0);
+                        var_of_mean += var / passes;
+                    }
+                    *vc = var_of_mean as f32;
                 }
                 img.pixels[base + p] = Color::from(v);
             }
@@ -235,33 +245,58 @@ impl Film {
         img
     }
 
-    /// Adds a thread's splats (already scaled so that one light pass weighs like one sample
-    /// per pixel) and its dropped-splat count.
-    pub fn add_splats(&self, splats: &SplatBuffer) {
-        let stride = self.layers.len() * 3;
-        self.count_dropped(splats.dropped);
+    /// Light passes whose splats have been added.
+    pub fn splat_passes(&self) -> u64 {
+        self.splat_passes.load(Ordering::Acquire)
+    }
+
+    /// Adds one pass's splats, the per-thread buffers of its light phase (each already scaled
+    /// so that the pass's light sub-paths weigh like one sample per pixel), and counts the
+    /// pass: the splats' divisor. Non-finite splats the buffers dropped are counted.
+    pub fn add_splat_pass(&self, buffers: &[SplatBuffer]) {
+        for b in buffers {
+            self.count_dropped(b.dropped);
+        }
+        let layers = self.layers.len();
+        let mut pass_value = Vec::new();
         for i in 0..self.bands.len() {
             let mut band = self.lock_band(i);
             let base = (band.y0 * self.width) as usize;
             let n = (band.rows * self.width) as usize;
-            if band.splats.is_empty() {
-                band.splats = vec![0.0; n * stride];
-            }
-            for p in 0..n {
-                for (l, layer) in splats.layers.iter().enumerate() {
-                    let v = layer[base + p];
-                    if v != Color::ZERO {
+            for l in 0..layers {
+                let used: Vec<&Vec<Color>> = buffers
+                    .iter()
+                    .filter_map(|b| b.layers.get(l).filter(|v| !v.is_empty()))
+                    .collect();
+                if used.is_empty() && l > 0 {
+                    continue;
+                }
+                pass_value.clear();
+                pass_value.extend((0..n).map(|p| {
+                    used.iter()
+                        .fold(glam::DVec3::ZERO, |s, v| s + v[base + p].as_dvec3())
+                }));
+                let band = &mut *band;
+                if band.splats[l].is_empty() {
+                    band.splats[l] = vec![0.0; n * 3];
+                }
+                for (p, v) in pass_value.iter().enumerate() {
+                    for c in 0..3 {
+                        band.splats[l][p * 3 + c] += v[c];
+                    }
+                }
+                if l == 0 {
+                    if band.splat_squares.is_empty() {
+                        band.splat_squares = vec![0.0; n * 3];
+                    }
+                    for (p, v) in pass_value.iter().enumerate() {
                         for c in 0..3 {
-                            band.splats[p * stride + l * 3 + c] += v[c] as f64;
+                            band.splat_squares[p * 3 + c] += v[c] * v[c];
                         }
                     }
                 }
             }
         }
-    }
-
-    /// Declares one more complete pass of light-path splats: their divisor.
-    pub fn count_splat_pass(&self) {
         self.splat_passes.fetch_add(1, Ordering::Release);
     }
 }
@@ -296,7 +331,8 @@ impl Band {
     }
 }
 
-/// One thread's splats from light paths, full image size, per layer.
+/// One thread's splats from light paths, full image size, per layer; a layer's image is
+/// allocated when first splatted to (most per-strategy layers of a method receive none).
 pub struct SplatBuffer {
     pub width: u32,
     pub height: u32,
@@ -309,20 +345,26 @@ impl SplatBuffer {
         SplatBuffer {
             width,
             height,
-            layers: vec![vec![Color::ZERO; (width * height) as usize]; layer_count],
+            layers: vec![Vec::new(); layer_count],
             dropped: 0,
         }
     }
 
-    /// Adds `value` to `layer` at pixel (x, y); non-finite values are dropped and counted.
+    /// Adds `value` to `layer` at raster position `raster` (the pixel it falls in); non-finite
+    /// values are dropped and counted.
     #[inline]
-    pub fn splat(&mut self, layer: usize, x: u32, y: u32, value: Color) {
+    pub fn splat(&mut self, layer: usize, raster: glam::Vec2, value: Color) {
         if !value.is_finite() {
             self.dropped += 1;
             return;
         }
-        if x < self.width && y < self.height {
-            self.layers[layer][(y * self.width + x) as usize] += value;
+        let (x, y) = (raster.x as u32, raster.y as u32);
+        if raster.x >= 0.0 && raster.y >= 0.0 && x < self.width && y < self.height {
+            let image = &mut self.layers[layer];
+            if image.is_empty() {
+                image.resize((self.width * self.height) as usize, Color::ZERO);
+            }
+            image[(y * self.width + x) as usize] += value;
         }
     }
 }
@@ -409,17 +451,28 @@ mod tests {
     }
 
     #[test]
-    fn splats_land_in_their_pixels() {
-        let film = Film::new(4, 6, vec!["image".into()]);
-        let mut s = SplatBuffer::new(4, 6, 1);
-        s.splat(0, 1, 5, Color::splat(4.0));
-        s.splat(0, 1, 5, Color::splat(f32::NAN));
-        film.add_splats(&s);
-        film.count_splat_pass();
-        film.count_splat_pass();
+    fn splats_land_in_their_pixels_and_count_passes() {
+        let film = Film::new(4, 6, vec!["image".into(), "extra".into()]);
+        let mut a = SplatBuffer::new(4, 6, 2);
+        let mut b = SplatBuffer::new(4, 6, 2);
+        a.splat(0, glam::Vec2::new(1.5, 5.9), Color::splat(4.0));
+        a.splat(0, glam::Vec2::new(1.5, 5.9), Color::splat(f32::NAN));
+        b.splat(0, glam::Vec2::new(1.0, 5.0), Color::splat(2.0));
+        b.splat(1, glam::Vec2::new(0.2, 0.2), Color::splat(1.0));
+        a.splat(0, glam::Vec2::new(-0.5, 0.0), Color::splat(9.0)); // off the image
+        assert!(
+            a.layers[1].is_empty(),
+            "a layer nobody splats to costs nothing"
+        );
+        film.add_splat_pass(&[a, b]);
+        film.add_splat_pass(&[SplatBuffer::new(4, 6, 2)]);
         assert_eq!(film.dropped(), 1);
+        assert_eq!(film.splat_passes(), 2);
         let img = film.snapshot(0);
-        assert_eq!(img.get(1, 5), Color::splat(2.0));
+        assert_eq!(img.get(1, 5), Color::splat(3.0));
         assert_eq!(img.get(0, 0), Color::ZERO);
+        assert_eq!(film.snapshot(1).get(0, 0), Color::splat(0.5));
+        // Passes of 6 and 0: sample variance 18, variance of the mean 9.
+        assert!((film.variance_of_mean().get(1, 5).x - 9.0).abs() < 1e-5);
     }
 }

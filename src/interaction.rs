@@ -66,6 +66,21 @@ impl SurfaceInteraction {
         }
     }
 
+    /// The surface at point `p` of triangle `triangle` with shading normal `ns` (already on the
+    /// geometric normal's side) and texture coordinate `uv`: a stored path vertex brought back.
+    #[inline]
+    pub fn at(scene: &Scene, p: Vec3, triangle: u32, ns: Vec3, uv: Vec2) -> Self {
+        let material = scene.material_of(triangle);
+        SurfaceInteraction {
+            p,
+            ng: scene.geometric_normals[triangle as usize],
+            shading: Frame::from_normal(ns),
+            uv,
+            triangle,
+            bsdf: material.bsdf(uv, &scene.textures),
+        }
+    }
+
     /// Origin for a ray leaving this point along `dir`.
     #[inline]
     pub fn spawn_origin(&self, dir: Vec3) -> Vec3 {
@@ -115,6 +130,17 @@ impl SurfaceInteraction {
         let (lo, li) = (self.shading.to_local(wo), self.shading.to_local(wi));
         let f = self.bsdf.eval(lo, li) * (li.z.abs() * self.adjoint_correction(wo, wi, mode));
         (f, self.bsdf.pdf(lo, li))
+    }
+
+    /// f(wo, wi) without the cosine, and the density of sampling `wi` given `wo`, for camera
+    /// paths (radiance): what a density estimate at this point weighs an arriving photon by.
+    #[inline(always)]
+    pub fn eval_and_pdf(&self, wo: Vec3, wi: Vec3) -> (Color, f32) {
+        if !self.sides_agree(wo, wi) {
+            return (Color::ZERO, 0.0);
+        }
+        let (lo, li) = (self.shading.to_local(wo), self.shading.to_local(wi));
+        (self.bsdf.eval(lo, li), self.bsdf.pdf(lo, li))
     }
 
     /// Solid-angle density of sampling `wi` given `wo`.

@@ -2,8 +2,11 @@
 //!
 //! Data flows one way (see `ARCHITECTURE.md` in the shared folder):
 //! glTF → [`scene::Scene`] (with its [`accel::Accel`]) → [`session::RenderSession`] driving an
-//! [`integrators::Integrator`] pass after pass into a [`film::Film`], whose layer snapshots
-//! feed the viewer, the command line and the metrics. Nothing in the core knows a window exists.
+//! [`integrators::Integrator`] pass after pass ([`render`]: a light phase, then a camera
+//! phase) into a [`film::Film`], whose layer snapshots feed the viewer, the command line and
+//! the metrics. Integrators sit between the ray queries below them ([`tracer`]) and the pass
+//! driver above; the light-path methods share [`path_vertex`]. Nothing in the core knows a
+//! window exists.
 
 // `!(x > 0.0)` is how this code says "not positive, or NaN": the point is that NaN fails it.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -14,17 +17,21 @@ pub mod bsdf;
 pub mod camera;
 pub mod converge;
 pub mod film;
+pub mod hash_grid;
 pub mod image_io;
 pub mod integrators;
 pub mod interaction;
 pub mod light;
 pub mod math;
 pub mod metrics;
+pub mod pass;
+pub mod path_vertex;
 pub mod render;
 pub mod sampler;
 pub mod scene;
 pub mod session;
 pub mod simd;
+pub mod tracer;
 
 #[cfg(feature = "viewer")]
 pub mod app;

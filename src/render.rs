@@ -1,112 +1,78 @@
-//! One progressive pass: every pixel of every band gets one more camera sample, bands in
-//! parallel on the session's thread pool, each band locked by the one thread rendering it.
-//! A cancel flag is looked at before each band, so a stop waits at most one band's work.
+//! The pass driver, above the integrators: one progressive pass is the integrator's light
+//! phase (light sub-paths traced in parallel, [`crate::pass::LightPhase`]), then its camera
+//! phase: every pixel of every band gets one more camera sample, bands in parallel on the
+//! session's thread pool, each band locked by the one thread rendering it. A stop is looked at
+//! between light-path chunks and before each band, so it waits at most one chunk's or band's
+//! work.
 
-use crate::accel::{Hit, NO_TRIANGLE};
+use crate::camera::Camera;
 use crate::film::Film;
-use crate::integrators::Integrator;
+use crate::integrators::{CameraPhase, Integrator};
+use crate::pass::{CameraSample, LightPhase, PassTotals};
+use crate::path_vertex::CameraView;
 use crate::sampler::{Sampler, SamplerKind};
 use crate::scene::Scene;
+use crate::tracer::{LoggedRay, Tracer};
 use crate::Color;
-use glam::{Vec2, Vec3};
+use glam::Vec2;
 use rayon::prelude::*;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-
-/// Ray and sample counts, kept per thread and summed after each band.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct RayCounts {
-    pub closest: u64,
-    pub shadow: u64,
-}
-
-impl RayCounts {
-    pub fn total(&self) -> u64 {
-        self.closest + self.shadow
-    }
-}
-
-/// One traced query, as recorded for the benchmark's replay of an integrator's own rays.
-#[derive(Clone, Copy, Debug)]
-pub struct LoggedRay {
-    pub origin: Vec3,
-    pub dir: Vec3,
-    pub t_max: f32,
-    pub skip: [u32; 2],
-    pub shadow: bool,
-}
-
-/// The scene's ray queries, counted (and optionally recorded).
-pub struct Tracer<'a> {
-    pub scene: &'a Scene,
-    pub counts: RayCounts,
-    /// When set, every query is appended here (benchmarks only).
-    pub log: Option<Vec<LoggedRay>>,
-}
-
-impl<'a> Tracer<'a> {
-    pub fn new(scene: &'a Scene) -> Self {
-        Tracer {
-            scene,
-            counts: RayCounts::default(),
-            log: None,
-        }
-    }
-
-    #[inline]
-    pub fn intersect(&mut self, origin: Vec3, dir: Vec3, skip: u32) -> Option<Hit> {
-        self.counts.closest += 1;
-        if let Some(log) = &mut self.log {
-            log.push(LoggedRay {
-                origin,
-                dir,
-                t_max: f32::INFINITY,
-                skip: [skip, skip],
-                shadow: false,
-            });
-        }
-        self.scene.accel.intersect(origin, dir, f32::INFINITY, skip)
-    }
-
-    /// True if the segment from `from` to `to` is blocked; the two triangles are skipped.
-    #[inline]
-    pub fn occluded(&mut self, from: Vec3, to: Vec3, skip_from: u32, skip_to: u32) -> bool {
-        self.counts.shadow += 1;
-        // Parametric on the unnormalised direction: t = 1 is the end point (pbrt-v4's SpawnRayTo),
-        // stopping short of it by the same few ulps that `offset_origin` keeps off a surface,
-        // so an occluder a millimetre from a distant light still casts its shadow.
-        let dir = to - from;
-        let margin = crate::accel::surface_offset(to) / dir.length().max(1e-30);
-        let t_max = 1.0 - margin.min(0.5);
-        if let Some(log) = &mut self.log {
-            log.push(LoggedRay {
-                origin: from,
-                dir,
-                t_max,
-                skip: [skip_from, skip_to],
-                shadow: true,
-            });
-        }
-        self.scene
-            .accel
-            .occluded(from, dir, t_max, skip_from, skip_to)
-    }
-}
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// What a render pass needs besides the film.
 pub struct PassContext<'a> {
     pub scene: &'a Scene,
     pub integrator: &'a dyn Integrator,
-    pub camera: crate::camera::Camera,
+    pub camera: Camera,
     pub sampler: SamplerKind,
     pub seed: u64,
 }
 
-/// Running totals shared by the pass workers.
-#[derive(Default)]
-pub struct PassTotals {
-    pub samples: AtomicU64,
-    pub closest_rays: AtomicU64,
-    pub shadow_rays: AtomicU64,
+impl<'a> PassContext<'a> {
+    fn light_phase(
+        &'a self,
+        film: &'a Film,
+        pass: u64,
+        stop: &'a (dyn Fn() -> bool + Sync),
+        totals: &'a PassTotals,
+        log: Option<&'a std::sync::Mutex<Vec<LoggedRay>>>,
+    ) -> LightPhase<'a> {
+        LightPhase {
+            scene: self.scene,
+            view: CameraView::new(self.camera, film.width, film.height),
+            width: film.width,
+            height: film.height,
+            pass,
+            seed: self.seed,
+            sampler: self.sampler,
+            film,
+            stop,
+            totals,
+            log,
+        }
+    }
+}
+
+/// The camera sample of pixel (x, y) in pass `pass`: its own sample stream, the box-filter
+/// jitter it draws first, and the ray through that raster position.
+#[inline]
+fn camera_sample(
+    ctx: &PassContext,
+    rays: &crate::camera::RasterRays,
+    width: u32,
+    x: u32,
+    y: u32,
+    pass: u64,
+) -> (CameraSample, Sampler) {
+    let pixel = (y as u64) * width as u64 + x as u64;
+    let mut sampler = Sampler::new(ctx.sampler, ctx.seed, pixel, pass);
+    let raster = Vec2::new(x as f32, y as f32) + sampler.next_2d();
+    let sample = CameraSample {
+        pixel,
+        raster,
+        origin: rays.origin,
+        dir: rays.direction(raster),
+    };
+    (sample, sampler)
 }
 
 /// Renders pass number `pass` into `film`. Returns false if `stop` said so before every band was done
@@ -118,6 +84,11 @@ pub fn render_pass(
     stop: &(dyn Fn() -> bool + Sync),
     totals: &PassTotals,
 ) -> bool {
+    let phase = ctx.light_phase(film, pass, stop, totals, None);
+    let Some(camera_phase) = ctx.integrator.begin_pass(&phase) else {
+        return false;
+    };
+    let camera_phase: &dyn CameraPhase = camera_phase.as_ref();
     let layer_count = film.layer_names().len();
     let rays = ctx
         .camera
@@ -133,28 +104,16 @@ pub fn render_pass(
             return; // already rendered (a pass resumed after a cancel)
         }
         let mut tracer = Tracer::new(ctx.scene);
-        let mut values = [Color::ZERO; crate::film::MAX_LAYERS];
-        let values = &mut values[..layer_count];
+        let mut values = vec![Color::ZERO; layer_count];
         let mut dropped = 0u64;
         let width = film.width;
         for row in 0..band.rows {
             let y = band.y0 + row;
             for x in 0..width {
-                let pixel_id = (y as u64) * width as u64 + x as u64;
-                let mut sampler = Sampler::new(ctx.sampler, ctx.seed, pixel_id, pass);
-                let jitter = sampler.next_2d();
-                let raster = Vec2::new(x as f32, y as f32) + jitter;
-                let dir = rays.direction(raster);
+                let (sample, mut sampler) = camera_sample(ctx, &rays, width, x, y, pass);
                 values.fill(Color::ZERO);
-                ctx.integrator.radiance(
-                    &mut tracer,
-                    rays.origin,
-                    dir,
-                    NO_TRIANGLE,
-                    &mut sampler,
-                    values,
-                );
-                if !band.add_sample((row * width + x) as usize, values) {
+                camera_phase.radiance(&mut tracer, &sample, &mut sampler, &mut values);
+                if !band.add_sample((row * width + x) as usize, &values) {
                     dropped += 1;
                 }
             }
@@ -163,15 +122,48 @@ pub fn render_pass(
         // show a pass whose samples and rays are not in the totals yet.
         let samples = (band.rows * width) as u64;
         totals.samples.fetch_add(samples, Ordering::Relaxed);
-        totals
-            .closest_rays
-            .fetch_add(tracer.counts.closest, Ordering::Relaxed);
-        totals
-            .shadow_rays
-            .fetch_add(tracer.counts.shadow, Ordering::Relaxed);
+        totals.add_rays(&tracer);
         film.count_dropped(dropped);
         band.passes += 1;
         drop(band);
     });
     completed.load(Ordering::Relaxed)
+}
+
+/// Renders passes `0..passes` of a `width`×`height` image with every ray query recorded (the
+/// camera phase on the calling thread): the benchmark's replay of an integrator's own rays,
+/// light phase included. Returns the rays and the camera samples taken.
+pub fn record_rays(
+    ctx: &PassContext,
+    width: u32,
+    height: u32,
+    passes: u64,
+) -> (Vec<LoggedRay>, u64) {
+    let film = Film::new(width, height, ctx.integrator.layers());
+    let totals = PassTotals::default();
+    let never = || false;
+    let rays = ctx
+        .camera
+        .raster_to_rays(Vec2::new(width as f32, height as f32));
+    let light_log = std::sync::Mutex::new(Vec::new());
+    let mut log = Vec::new();
+    let mut values = vec![Color::ZERO; film.layer_names().len()];
+    for pass in 0..passes {
+        let phase = ctx.light_phase(&film, pass, &never, &totals, Some(&light_log));
+        let Some(camera_phase) = ctx.integrator.begin_pass(&phase) else {
+            continue;
+        };
+        log.append(&mut light_log.lock().unwrap_or_else(|e| e.into_inner()));
+        let mut tracer = Tracer::new(ctx.scene);
+        tracer.log = Some(Vec::new());
+        for y in 0..height {
+            for x in 0..width {
+                let (sample, mut sampler) = camera_sample(ctx, &rays, width, x, y, pass);
+                values.fill(Color::ZERO);
+                camera_phase.radiance(&mut tracer, &sample, &mut sampler, &mut values);
+            }
+        }
+        log.extend(tracer.log.take().unwrap_or_default());
+    }
+    (log, passes * (width * height) as u64)
 }

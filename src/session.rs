@@ -6,7 +6,8 @@ use crate::camera::Camera;
 use crate::film::{Film, LayerImage};
 use crate::integrators;
 use crate::integrators::path::sampler_kind;
-use crate::render::{render_pass, PassContext, PassTotals};
+use crate::pass::PassTotals;
+use crate::render::{render_pass, PassContext};
 use crate::scene::Scene;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
@@ -60,6 +61,8 @@ pub struct Stats {
     /// Seconds spent rendering (paused time excluded).
     pub elapsed: f64,
     pub samples: u64,
+    /// Light sub-paths (photons, VPL paths) traced by the light phases.
+    pub light_paths: u64,
     pub closest_rays: u64,
     pub shadow_rays: u64,
     /// Samples rejected for a NaN or infinite value.
@@ -73,6 +76,14 @@ impl Stats {
     pub fn samples_per_second(&self) -> f64 {
         if self.elapsed > 0.0 {
             self.samples as f64 / self.elapsed
+        } else {
+            0.0
+        }
+    }
+
+    pub fn light_paths_per_second(&self) -> f64 {
+        if self.elapsed > 0.0 {
+            self.light_paths as f64 / self.elapsed
         } else {
             0.0
         }
@@ -360,6 +371,7 @@ impl RenderSession {
             spp: self.run.film.min_passes(),
             elapsed,
             samples: s.totals.samples.load(Ordering::Relaxed),
+            light_paths: s.totals.light_paths.load(Ordering::Relaxed),
             closest_rays: s.totals.closest_rays.load(Ordering::Relaxed),
             shadow_rays: s.totals.shadow_rays.load(Ordering::Relaxed),
             dropped: self.run.film.dropped(),

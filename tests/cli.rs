@@ -138,13 +138,13 @@ fn bad_arguments_say_what_is_valid() {
         "render",
         "cornell-box",
         "-i",
-        "bdpt",
+        "sppm",
         "-o",
         out.to_str().unwrap(),
     ]);
     let t = text(&o);
     assert!(
-        !o.status.success() && t.contains("valid integrators: naive, nee, mis"),
+        !o.status.success() && t.contains("valid integrators: naive, nee, mis, light, bdpt, vcm"),
         "{t}"
     );
     let o = bidirlab(&[

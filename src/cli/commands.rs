@@ -104,8 +104,19 @@ pub fn render(
     let st = session.stats();
     let image = session.snapshot(0);
     write_image(output, &image, exposure).map_err(|e| e.to_string())?;
+    let light_paths = if st.light_paths > 0 {
+        format!(
+            ", {:.3} M light paths/s",
+            st.light_paths_per_second() * 1e-6
+        )
+    } else {
+        String::new()
+    };
+    let memory = peak_memory_mib()
+        .map(|m| format!(", peak memory {m:.0} MiB"))
+        .unwrap_or_default();
     println!(
-        "{}: {} spp in {:.2} s, {:.3} M samples/s, {:.2} M rays/s, {} dropped samples -> {}",
+        "{}: {} spp in {:.2} s, {:.3} M samples/s{light_paths}, {:.2} M rays/s, {} dropped samples{memory} -> {}",
         st.integrator,
         st.spp,
         st.elapsed,
@@ -115,6 +126,14 @@ pub fn render(
         output.display()
     );
     Ok(())
+}
+
+/// The process's peak resident memory (Linux's VmHWM), for the closing line.
+fn peak_memory_mib() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib / 1024.0)
 }
 
 pub fn compare(image: &Path, reference: &Path) -> Result<(), String> {

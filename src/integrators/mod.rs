@@ -1,16 +1,21 @@
 //! The integrators, one file per method, and the table that names them.
 //!
-//! An integrator turns one camera ray into one value per layer (layer 0 is the image). Each
-//! declares its parameters once ([`params`]) and its layers; the session, the command line and
-//! the viewer need nothing else to run, tune and show it.
+//! A pass of an integrator is two phases ([`crate::pass`]): [`Integrator::begin_pass`] runs
+//! its light phase (nothing, for the forward methods) and returns the camera phase, which
+//! turns one camera sample into one value per layer (layer 0 is the image) reading what the
+//! light phase left. Each integrator declares its parameters once ([`params`]) and its layers;
+//! the session, the command line and the viewer need nothing else to run, tune and show it.
 
+pub mod bdpt;
+pub mod light_tracing;
 pub mod params;
 pub mod path;
+pub mod vcm;
 
-use crate::render::Tracer;
+use crate::pass::{CameraSample, LightPhase};
 use crate::sampler::Sampler;
+use crate::tracer::Tracer;
 use crate::Color;
-use glam::Vec3;
 use params::{ParamSpec, ParamValues};
 
 pub trait Integrator: Send + Sync {
@@ -18,20 +23,40 @@ pub trait Integrator: Send + Sync {
     /// `group/strategy` (e.g. `weighted/bsdf`), so a viewer can show a whole group as a grid.
     fn layers(&self) -> Vec<String>;
 
-    /// Estimates the radiance arriving at `origin` from `-dir` (a ray leaving the camera, or a
-    /// surface `skip`), adding each layer's value into `out`.
+    /// Runs the light phase of a pass and returns its camera phase; None when the session
+    /// asked the pass to stop during the light phase.
+    fn begin_pass<'a>(&'a self, phase: &LightPhase<'a>) -> Option<Box<dyn CameraPhase + 'a>>;
+}
+
+/// The camera phase of one pass.
+pub trait CameraPhase: Sync {
+    /// Estimates the radiance arriving at the camera along `sample`'s ray, adding each layer's
+    /// value into `out`.
     fn radiance(
         &self,
         tracer: &mut Tracer,
-        origin: Vec3,
-        dir: Vec3,
-        skip: u32,
+        sample: &CameraSample,
         sampler: &mut Sampler,
         out: &mut [Color],
     );
 }
 
+/// A forward method's camera phase is the integrator itself: its light phase is empty.
+impl<T: CameraPhase> CameraPhase for &T {
+    #[inline]
+    fn radiance(
+        &self,
+        tracer: &mut Tracer,
+        sample: &CameraSample,
+        sampler: &mut Sampler,
+        out: &mut [Color],
+    ) {
+        (**self).radiance(tracer, sample, sampler, out)
+    }
+}
+
 /// A named integrator: its one-line summary, its parameters, and how to build it.
+#[derive(Clone, Copy)]
 pub struct IntegratorInfo {
     pub name: &'static str,
     pub summary: &'static str,
@@ -40,7 +65,14 @@ pub struct IntegratorInfo {
 }
 
 pub fn registry() -> &'static [IntegratorInfo] {
-    &path::INTEGRATORS
+    static ALL: std::sync::OnceLock<Vec<IntegratorInfo>> = std::sync::OnceLock::new();
+    ALL.get_or_init(|| {
+        let mut all: Vec<IntegratorInfo> = path::INTEGRATORS.to_vec();
+        all.push(light_tracing::INFO);
+        all.push(bdpt::INFO);
+        all.push(vcm::INFO);
+        all
+    })
 }
 
 pub fn names() -> Vec<&'static str> {

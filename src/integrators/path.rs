@@ -17,13 +17,15 @@
 //! directly or through specular chains, delta lights) have weight 1 in their strategy's layers.
 
 use super::params::{common_params, Heuristic, ParamKind, ParamSpec, ParamValues};
-use super::{Integrator, IntegratorInfo};
+use super::{CameraPhase, Integrator, IntegratorInfo};
+use crate::accel::NO_TRIANGLE;
 use crate::bsdf::TransportMode;
 use crate::interaction::SurfaceInteraction;
 use crate::light::{pdf_li, sample_li};
 use crate::math::luminance;
-use crate::render::Tracer;
+use crate::pass::{CameraSample, LightPhase};
 use crate::sampler::{Sampler, SamplerKind};
+use crate::tracer::Tracer;
 use crate::Color;
 use glam::Vec3;
 
@@ -132,15 +134,20 @@ impl Integrator for PathTracer {
         }
     }
 
+    fn begin_pass<'a>(&'a self, _: &LightPhase<'a>) -> Option<Box<dyn CameraPhase + 'a>> {
+        Some(Box::new(self))
+    }
+}
+
+impl CameraPhase for PathTracer {
     fn radiance(
         &self,
         tracer: &mut Tracer,
-        origin: Vec3,
-        dir: Vec3,
-        skip: u32,
+        sample: &CameraSample,
         sampler: &mut Sampler,
         out: &mut [Color],
     ) {
+        let (origin, dir, skip) = (sample.origin, sample.dir, NO_TRIANGLE);
         #[cfg(target_arch = "x86_64")]
         if crate::simd::has_avx2_fma() {
             // SAFETY: the processor has AVX2 and FMA (checked just above).

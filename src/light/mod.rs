@@ -7,8 +7,10 @@
 //! needs; both are solid-angle densities that include the light-selection probability.
 
 mod distribution;
+mod emission;
 
 pub use distribution::Distribution1D;
+pub use emission::{pdf_le, sample_le, EmissionSample};
 
 use crate::math::{area_to_solid_angle, luminance, square_to_triangle, Frame};
 use crate::scene::{Material, PunctualLight, Scene, Triangle};
@@ -182,6 +184,11 @@ pub struct LightSample {
     pub delta: bool,
     /// The light's triangle, for the shadow ray to skip (`u32::MAX` for punctual lights).
     pub triangle: u32,
+    /// Its index in the scene's light list.
+    pub light: u32,
+    /// False for directional lights (`distance` is then a point beyond the scene, not a
+    /// distance to square).
+    pub finite: bool,
 }
 
 /// Samples a light and a point on it as seen from `p` (pbrt-v4 §12.2).
@@ -219,12 +226,14 @@ pub fn sample_li(scene: &Scene, p: Vec3, u_select: Vec2, u: Vec2) -> Option<Ligh
                 pdf: pmf * area_to_solid_angle(1.0 / area, dist2, cos_light),
                 delta: false,
                 triangle,
+                light: index as u32,
+                finite: true,
             })
         }
         Light::Point {
             position,
             intensity,
-        } => point_sample(p, position, intensity, pmf),
+        } => point_sample(p, position, intensity, pmf, index),
         Light::Spot {
             position,
             frame,
@@ -232,7 +241,7 @@ pub fn sample_li(scene: &Scene, p: Vec3, u_select: Vec2, u: Vec2) -> Option<Ligh
             cos_inner,
             cos_outer,
         } => {
-            let mut s = point_sample(p, position, intensity, pmf)?;
+            let mut s = point_sample(p, position, intensity, pmf, index)?;
             s.li *= spot_falloff((-s.wi).dot(frame.z), cos_inner, cos_outer);
             Some(s)
         }
@@ -250,13 +259,21 @@ pub fn sample_li(scene: &Scene, p: Vec3, u_select: Vec2, u: Vec2) -> Option<Ligh
                 pdf: pmf,
                 delta: true,
                 triangle: u32::MAX,
+                light: index as u32,
+                finite: false,
             })
         }
     }
 }
 
 #[inline]
-fn point_sample(p: Vec3, position: Vec3, intensity: Color, pmf: f32) -> Option<LightSample> {
+fn point_sample(
+    p: Vec3,
+    position: Vec3,
+    intensity: Color,
+    pmf: f32,
+    index: usize,
+) -> Option<LightSample> {
     let d = position - p;
     let dist2 = d.length_squared();
     if !(dist2 > 0.0) {
@@ -271,6 +288,8 @@ fn point_sample(p: Vec3, position: Vec3, intensity: Color, pmf: f32) -> Option<L
         pdf: pmf,
         delta: true,
         triangle: u32::MAX,
+        light: index as u32,
+        finite: true,
     })
 }
 

@@ -207,6 +207,26 @@ pub fn all_configurations() -> Vec<(&'static str, Vec<(&'static str, &'static st
     ]
 }
 
+/// The light-path integrators' configurations: light tracing, bidirectional path tracing with
+/// both heuristics, and every mode of vertex connection and merging.
+pub fn light_path_configurations() -> Vec<(&'static str, Vec<(&'static str, &'static str)>)> {
+    vec![
+        ("light", vec![]),
+        ("bdpt", vec![("heuristic", "balance")]),
+        ("bdpt", vec![("heuristic", "power")]),
+        ("vcm", vec![("mode", "vcm")]),
+        ("vcm", vec![("mode", "bpm")]),
+        ("vcm", vec![("mode", "ppm")]),
+        ("vcm", vec![("mode", "bpt")]),
+    ]
+}
+
+/// True for the configurations that merge (density estimation: consistent, biased at a fixed
+/// radius).
+pub fn merges(name: &str, params: &[(&str, &str)]) -> bool {
+    name == "vcm" && !params.contains(&("mode", "bpt"))
+}
+
 /// Loads a built-in scene.
 pub fn builtin(name: &str) -> Arc<Scene> {
     Arc::new(bidirlab::scene::builtin::open(name).expect("built-in scene"))

@@ -1,0 +1,168 @@
+//! A spatial hash grid over points for fixed-radius range queries: the merge primitive's
+//! lookup (SmallVCM's `HashGrid`, after Teschner et al., "Optimized Spatial Hashing for
+//! Collision Detection of Deformable Objects", 2003). Cells are 2r wide, so the points within r
+//! of a query lie in the 2×2×2 cells nearest to it; cells are hashed into as many buckets as
+//! there are points, and the points are sorted by bucket (a counting sort), so a build is two
+//! passes over the points and a query reads at most eight contiguous runs.
+//!
+//! Two of those eight cells may share a bucket; each bucket is read once per query, so no
+//! point is ever counted twice (SmallVCM reads a shared bucket twice).
+
+use glam::{IVec3, Vec3};
+
+pub struct HashGrid {
+    radius: f32,
+    inv_cell: f32,
+    min: Vec3,
+    /// Point indices, sorted by bucket.
+    indices: Vec<u32>,
+    /// Bucket b's points are `indices[starts[b]..starts[b + 1]]`.
+    starts: Vec<u32>,
+    positions: Vec<Vec3>,
+}
+
+impl HashGrid {
+    /// Builds the grid over `positions` for queries of radius `radius` (> 0).
+    pub fn build(positions: Vec<Vec3>, radius: f32) -> Self {
+        let radius = radius.max(1e-30);
+        let inv_cell = 0.5 / radius;
+        let min = positions
+            .iter()
+            .fold(Vec3::splat(f32::INFINITY), |m, p| m.min(*p));
+        let buckets = positions.len().max(1);
+        let mut grid = HashGrid {
+            radius,
+            inv_cell,
+            min,
+            indices: vec![0; positions.len()],
+            starts: vec![0; buckets + 1],
+            positions,
+        };
+        let bucket_of: Vec<u32> = grid
+            .positions
+            .iter()
+            .map(|p| grid.bucket(grid.cell(*p)) as u32)
+            .collect();
+        for &b in &bucket_of {
+            grid.starts[b as usize + 1] += 1;
+        }
+        for b in 0..buckets {
+            grid.starts[b + 1] += grid.starts[b];
+        }
+        let mut next = grid.starts.clone();
+        for (i, &b) in bucket_of.iter().enumerate() {
+            grid.indices[next[b as usize] as usize] = i as u32;
+            next[b as usize] += 1;
+        }
+        grid
+    }
+
+    pub fn radius(&self) -> f32 {
+        self.radius
+    }
+
+    pub fn len(&self) -> usize {
+        self.positions.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.positions.is_empty()
+    }
+
+    /// Heap bytes held (the positions and the two index arrays).
+    pub fn memory_bytes(&self) -> usize {
+        self.positions.len() * 12 + self.indices.len() * 4 + self.starts.len() * 4
+    }
+
+    #[inline]
+    fn cell(&self, p: Vec3) -> Vec3 {
+        (p - self.min) * self.inv_cell
+    }
+
+    #[inline]
+    fn bucket(&self, cell: Vec3) -> usize {
+        self.bucket_of(cell.floor().as_ivec3())
+    }
+
+    #[inline]
+    fn bucket_of(&self, c: IVec3) -> usize {
+        let h = (c.x as u32).wrapping_mul(73_856_093)
+            ^ (c.y as u32).wrapping_mul(19_349_663)
+            ^ (c.z as u32).wrapping_mul(83_492_791);
+        h as usize % (self.starts.len() - 1)
+    }
+
+    /// Calls `visit(i)` for every point `i` within the radius of `p` (each once).
+    #[inline]
+    pub fn query(&self, p: Vec3, mut visit: impl FnMut(usize)) {
+        if self.positions.is_empty() || !p.is_finite() {
+            return;
+        }
+        let c = self.cell(p);
+        let base = c.floor();
+        // The nearer neighbour cell along each axis: the ball of radius r (half a cell)
+        // around p lies within these two.
+        let frac = c - base;
+        let step = IVec3::new(
+            if frac.x < 0.5 { -1 } else { 1 },
+            if frac.y < 0.5 { -1 } else { 1 },
+            if frac.z < 0.5 { -1 } else { 1 },
+        );
+        let b0 = base.as_ivec3();
+        let mut buckets = [0usize; 8];
+        for (k, bucket) in buckets.iter_mut().enumerate() {
+            let offset = IVec3::new(
+                step.x * (k & 1) as i32,
+                step.y * ((k >> 1) & 1) as i32,
+                step.z * ((k >> 2) & 1) as i32,
+            );
+            *bucket = self.bucket_of(b0 + offset);
+        }
+        buckets.sort_unstable();
+        let r2 = self.radius * self.radius;
+        for (k, &b) in buckets.iter().enumerate() {
+            if k > 0 && buckets[k - 1] == b {
+                continue;
+            }
+            for &i in &self.indices[self.starts[b] as usize..self.starts[b + 1] as usize] {
+                if (self.positions[i as usize] - p).length_squared() <= r2 {
+                    visit(i as usize);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampler::Pcg32;
+
+    /// Every query finds exactly the points a brute-force search finds, each once, at radii
+    /// from far below the point spacing to far above the cloud's size.
+    #[test]
+    fn queries_find_exactly_the_points_within_the_radius() {
+        let mut rng = Pcg32::new(1, 2);
+        let mut r3 = || Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
+        let points: Vec<Vec3> = (0..5000).map(|_| r3() * 2.0 - 1.0).collect();
+        for radius in [1e-6, 0.01, 0.1, 0.5, 10.0] {
+            let grid = HashGrid::build(points.clone(), radius);
+            for q in 0..200 {
+                let p = if q % 4 == 0 {
+                    points[q * 7]
+                } else {
+                    r3() * 2.4 - 1.2
+                };
+                let mut found = Vec::new();
+                grid.query(p, |i| found.push(i));
+                found.sort_unstable();
+                let expected: Vec<usize> = (0..points.len())
+                    .filter(|&i| (points[i] - p).length_squared() <= radius * radius)
+                    .collect();
+                assert_eq!(found, expected, "radius {radius}, query {q}");
+            }
+        }
+        let empty = HashGrid::build(Vec::new(), 0.1);
+        empty.query(Vec3::ZERO, |_| panic!("nothing to find"));
+    }
+}

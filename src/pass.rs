@@ -1,0 +1,191 @@
+//! What an integrator sees of a pass. A pass has two phases (`ARCHITECTURE.md`): the light
+//! phase, in which light-path methods trace their light sub-paths, photons or virtual point
+//! lights in parallel and keep what the camera phase will read (and splat what lands on the
+//! camera), and the camera phase, one camera sample per pixel. The pass driver
+//! ([`crate::render`]) runs both on the session's thread pool; this module is the light phase's
+//! side of it, so integrators need not know how the pass is scheduled.
+//!
+//! Light sub-path `i` of pass `p` draws its numbers from its own stream (seed, i, p), and the
+//! sub-paths' products are kept in index order, so a pass's products are the same whatever
+//! the thread count (splat sums only up to floating-point order).
+
+use crate::camera::Camera;
+use crate::film::{Film, SplatBuffer};
+use crate::path_vertex::CameraView;
+use crate::sampler::{mix64, Sampler, SamplerKind};
+use crate::scene::Scene;
+use crate::tracer::Tracer;
+use glam::{Vec2, Vec3};
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Mutex;
+
+/// Running totals shared by the pass workers (both phases).
+#[derive(Default)]
+pub struct PassTotals {
+    pub samples: AtomicU64,
+    pub light_paths: AtomicU64,
+    pub closest_rays: AtomicU64,
+    pub shadow_rays: AtomicU64,
+}
+
+impl PassTotals {
+    pub fn add_rays(&self, tracer: &Tracer) {
+        self.closest_rays
+            .fetch_add(tracer.counts.closest, Ordering::Relaxed);
+        self.shadow_rays
+            .fetch_add(tracer.counts.shadow, Ordering::Relaxed);
+    }
+}
+
+/// One camera sample: the pixel it belongs to, where on the raster it lies, and its ray.
+#[derive(Clone, Copy, Debug)]
+pub struct CameraSample {
+    /// Linear pixel index, y · width + x.
+    pub pixel: u64,
+    pub raster: Vec2,
+    pub origin: Vec3,
+    pub dir: Vec3,
+}
+
+/// The light sub-paths' products in index order: path `i` left `items[ends[i−1]..ends[i]]`.
+#[derive(Debug, Default)]
+pub struct LightPaths<T> {
+    pub items: Vec<T>,
+    pub ends: Vec<u32>,
+}
+
+impl<T> LightPaths<T> {
+    pub fn path(&self, i: usize) -> &[T] {
+        if i >= self.ends.len() {
+            return &[];
+        }
+        let start = if i == 0 { 0 } else { self.ends[i - 1] as usize };
+        &self.items[start..self.ends[i] as usize]
+    }
+
+    pub fn count(&self) -> usize {
+        self.ends.len()
+    }
+}
+
+/// What a light sub-path's tracing gets: the scene's ray queries, its own sample stream, and
+/// the splat image of the thread running it.
+pub struct LightPathContext<'a, 'b> {
+    pub tracer: &'b mut Tracer<'a>,
+    pub sampler: &'b mut Sampler,
+    pub index: u64,
+    pub splats: &'b mut SplatBuffer,
+}
+
+/// The light phase of one pass, as the pass driver hands it to an integrator.
+pub struct LightPhase<'a> {
+    pub scene: &'a Scene,
+    pub view: CameraView,
+    pub width: u32,
+    pub height: u32,
+    /// The pass number (0 for the first).
+    pub pass: u64,
+    pub seed: u64,
+    pub sampler: SamplerKind,
+    pub(crate) film: &'a Film,
+    pub(crate) stop: &'a (dyn Fn() -> bool + Sync),
+    pub(crate) totals: &'a PassTotals,
+    /// When set, every ray the light phase traces is appended here (benchmark replays only).
+    pub(crate) log: Option<&'a Mutex<Vec<crate::tracer::LoggedRay>>>,
+}
+
+/// Light sub-paths per task: enough to be worth a task, few enough that a stop waits little.
+const CHUNK: usize = 64;
+
+/// Keeps the light sub-paths' streams apart from the pixels' under the same seed.
+const LIGHT_STREAM_SALT: u64 = 0x6C69_6768_745F_7061;
+
+impl<'a> LightPhase<'a> {
+    pub fn camera(&self) -> Camera {
+        self.view.camera
+    }
+
+    pub fn pixel_count(&self) -> usize {
+        (self.width * self.height) as usize
+    }
+
+    /// True once the session asks the pass to stop: a light phase that sees it returns None.
+    pub fn stopped(&self) -> bool {
+        (self.stop)()
+    }
+
+    /// Traces `count` light sub-paths in parallel: `trace` gets each one's context and pushes
+    /// what it keeps onto the vector it is given. Returns the kept items in index order, or
+    /// None if the session asked the pass to stop first (nothing is kept then, and no splat
+    /// reaches the film). Splats reach the film once the whole phase is done, scaled as the
+    /// trace function wrote them (one pass of light sub-paths is one sample per pixel of the
+    /// splat image), and only once per pass: a pass resumed after a stop traces its light
+    /// phase again, identically, and keeps the splats it added the first time.
+    pub fn trace<T: Send>(
+        &self,
+        count: usize,
+        trace: impl Fn(&mut LightPathContext, &mut Vec<T>) + Sync,
+    ) -> Option<LightPaths<T>> {
+        let layers = self.film.layer_names().len();
+        let threads = rayon::current_num_threads().max(1);
+        let buffers: Vec<Mutex<SplatBuffer>> = (0..threads)
+            .map(|_| Mutex::new(SplatBuffer::new(self.width, self.height, layers)))
+            .collect();
+        let seed = mix64(self.seed ^ LIGHT_STREAM_SALT);
+        let chunks: Vec<Option<(Vec<T>, Vec<u32>)>> = (0..count.div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                if self.stopped() {
+                    return None;
+                }
+                let slot = rayon::current_thread_index().unwrap_or(0) % threads;
+                let mut splats = buffers[slot].lock().unwrap_or_else(|e| e.into_inner());
+                let mut tracer = Tracer::new(self.scene);
+                if self.log.is_some() {
+                    tracer.log = Some(Vec::new());
+                }
+                let (mut items, mut ends) = (Vec::new(), Vec::new());
+                for index in (c * CHUNK..((c + 1) * CHUNK).min(count)).map(|i| i as u64) {
+                    let mut sampler = Sampler::new(self.sampler, seed, index, self.pass);
+                    let mut ctx = LightPathContext {
+                        tracer: &mut tracer,
+                        sampler: &mut sampler,
+                        index,
+                        splats: &mut splats,
+                    };
+                    trace(&mut ctx, &mut items);
+                    ends.push(items.len() as u32);
+                }
+                self.totals.add_rays(&tracer);
+                if let (Some(log), Some(rays)) = (self.log, tracer.log.take()) {
+                    log.lock().unwrap_or_else(|e| e.into_inner()).extend(rays);
+                }
+                self.totals
+                    .light_paths
+                    .fetch_add(ends.len() as u64, Ordering::Relaxed);
+                Some((items, ends))
+            })
+            .collect();
+        if chunks.iter().any(Option::is_none) || self.stopped() {
+            return None;
+        }
+        if self.film.splat_passes() == self.pass {
+            let splats: Vec<SplatBuffer> = buffers
+                .into_iter()
+                .map(|b| b.into_inner().unwrap_or_else(|e| e.into_inner()))
+                .collect();
+            self.film.add_splat_pass(&splats);
+        }
+        let mut out = LightPaths {
+            items: Vec::new(),
+            ends: Vec::with_capacity(count),
+        };
+        for (items, ends) in chunks.into_iter().flatten() {
+            let base = out.items.len() as u32;
+            out.ends.extend(ends.iter().map(|e| e + base));
+            out.items.extend(items);
+        }
+        Some(out)
+    }
+}

@@ -1,0 +1,87 @@
+//! The scene's ray queries as integrators make them: counted per thread (for statistics) and,
+//! for the benchmark's replay, optionally recorded. Integrators call these, never the
+//! acceleration structure directly.
+
+use crate::accel::Hit;
+use crate::scene::Scene;
+use glam::Vec3;
+
+/// Ray and sample counts, kept per thread and summed after each band.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RayCounts {
+    pub closest: u64,
+    pub shadow: u64,
+}
+
+impl RayCounts {
+    pub fn total(&self) -> u64 {
+        self.closest + self.shadow
+    }
+}
+
+/// One traced query, as recorded for the benchmark's replay of an integrator's own rays.
+#[derive(Clone, Copy, Debug)]
+pub struct LoggedRay {
+    pub origin: Vec3,
+    pub dir: Vec3,
+    pub t_max: f32,
+    pub skip: [u32; 2],
+    pub shadow: bool,
+}
+
+/// The scene's ray queries, counted (and optionally recorded).
+pub struct Tracer<'a> {
+    pub scene: &'a Scene,
+    pub counts: RayCounts,
+    /// When set, every query is appended here (benchmarks only).
+    pub log: Option<Vec<LoggedRay>>,
+}
+
+impl<'a> Tracer<'a> {
+    pub fn new(scene: &'a Scene) -> Self {
+        Tracer {
+            scene,
+            counts: RayCounts::default(),
+            log: None,
+        }
+    }
+
+    #[inline]
+    pub fn intersect(&mut self, origin: Vec3, dir: Vec3, skip: u32) -> Option<Hit> {
+        self.counts.closest += 1;
+        if let Some(log) = &mut self.log {
+            log.push(LoggedRay {
+                origin,
+                dir,
+                t_max: f32::INFINITY,
+                skip: [skip, skip],
+                shadow: false,
+            });
+        }
+        self.scene.accel.intersect(origin, dir, f32::INFINITY, skip)
+    }
+
+    /// True if the segment from `from` to `to` is blocked; the two triangles are skipped.
+    #[inline]
+    pub fn occluded(&mut self, from: Vec3, to: Vec3, skip_from: u32, skip_to: u32) -> bool {
+        self.counts.shadow += 1;
+        // Parametric on the unnormalised direction: t = 1 is the end point (pbrt-v4's SpawnRayTo),
+        // stopping short of it by the same few ulps that `offset_origin` keeps off a surface,
+        // so an occluder a millimetre from a distant light still casts its shadow.
+        let dir = to - from;
+        let margin = crate::accel::surface_offset(to) / dir.length().max(1e-30);
+        let t_max = 1.0 - margin.min(0.5);
+        if let Some(log) = &mut self.log {
+            log.push(LoggedRay {
+                origin: from,
+                dir,
+                t_max,
+                skip: [skip_from, skip_to],
+                shadow: true,
+            });
+        }
+        self.scene
+            .accel
+            .occluded(from, dir, t_max, skip_from, skip_to)
+    }
+}
