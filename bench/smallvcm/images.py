@@ -294,7 +294,7 @@ def main():
     c.add_argument("image")
     c.add_argument("reference")
     c.add_argument("--block", type=int, default=16)
-    c.add_argument("--min-frac", type=float, default=0.01,
+    c.add_argument("--min-frac", type=float, default=0.002,
                    help="ignore blocks darker than this fraction of the brightest")
     c.add_argument("--map", action="store_true", help="print the per-block table (percent)")
     t = sub.add_parser("convert", help="write an image as uncompressed float EXR or PNG")
