@@ -166,11 +166,16 @@ def _bsdf_for(info):
         return {"type": "dielectric", "int_ior": info["ior"], "ext_ior": 1.0}
     if t == 0.0 and m == 0.0 and r == 1.0:
         return {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": _rgb(info["base"])}}
+    # SCENES.md: opaque surfaces reflect on both sides. Mitsuba's conductors are one-sided
+    # (black from behind), so they are wrapped in `twosided` like the Lambertian; the
+    # shared reference scenes never show a conductor's back, so their images are unchanged.
     if t == 0.0 and m == 1.0 and r == 0.0:
-        return {"type": "conductor", "material": "none", "specular_reflectance": _rgb(info["base"])}
+        return {"type": "twosided", "bsdf": {"type": "conductor", "material": "none",
+                                             "specular_reflectance": _rgb(info["base"])}}
     if t == 0.0 and m == 1.0 and 0.0 < r < 1.0:
-        return {"type": "roughconductor", "material": "none", "distribution": "ggx",
-                "alpha": r * r, "specular_reflectance": _rgb(info["base"])}
+        return {"type": "twosided", "bsdf": {"type": "roughconductor", "material": "none",
+                                             "distribution": "ggx", "alpha": r * r,
+                                             "specular_reflectance": _rgb(info["base"])}}
     raise ValueError(f"material {info['name']!r}: metallic={m} roughness={r} transmission={t} "
                      "has no mapping in SCENES.md's table that this converter implements")
 
