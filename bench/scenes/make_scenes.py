@@ -347,10 +347,12 @@ def veach_mis():
             tris = tris[:, [0, 2, 1]]
         g.mesh(f"plate_{k}", tris, ggx(f"plate_alpha_{a}", (0.85, 0.85, 0.85), a))
         plates.append({"alpha": a, "centre": p.tolist(), "normal": n.tolist()})
-    # dark studio backdrop: floor and back wall
+    # a dark back wall behind the lights, lit directly. It stops just below the top plate's
+    # upper edge (as the camera sees it), and there is no floor: what the camera sees below
+    # and between the plates is black, not surfaces lit only through the plates (glossy
+    # caustics, which no integrator here converges on quickly)
     dark = lambert("backdrop", (0.15, 0.15, 0.15))
-    g.mesh("floor", quad(v3(0, -1.9, 1.0), v3(0, 0, 4.0), v3(4.0, 0, 0)), dark)
-    g.mesh("back_wall", quad(v3(0, 0.3, -1.5), v3(4.0, 0, 0), v3(0, 2.0, 0)), dark)
+    g.mesh("back_wall", quad(v3(0, 0.65, -1.5), v3(4.0, 0, 0), v3(0, 1.65, 0)), dark)
     g.set_camera(eye, target, 36.0)
     g.extras["lights"] = info
     g.extras["plates"] = plates
@@ -362,34 +364,42 @@ def door():
              "A closed room lit only through a door left ajar from a lit room next to it: all light "
              "arrives after diffuse bounces through a 9 cm gap, so camera paths find it rarely and "
              "light paths easily, and light tracing, BDPT and VCM win by large factors.")
-    W, H = 2.0, 2.5          # rooms span x in [-W, W], y in [0, H]
-    zA, zB = 4.0, -3.0       # room A (camera) z in [0, zA], room B (light) z in [zB, 0]
-    x0, x1, dh = 0.2, 1.1, 2.1  # door opening in the wall z = 0
-    wall = lambert("wall", (0.8, 0.78, 0.74))
-    floor = lambert("floor", (0.55, 0.42, 0.3))
-    doorm = lambert("door", (0.7, 0.7, 0.72))
-    # room A and room B: floors, ceilings, side walls, end walls (normals inward)
+    W, H = 2.0, 2.5             # room A (camera): x in [-W, W], z in [0, zA], y in [0, H]
+    zA = 4.0
+    bx0, bx1, zB = -1.0, 1.5, -1.8  # room B (light): x in [bx0, bx1], z in [zB, 0]
+    x0, x1, dh = 0.2, 1.1, 2.1      # door opening in the dividing wall z = 0
+    wall = lambert("wall", (0.8, 0.8, 0.78))
+    floor = lambert("floor", (0.6, 0.5, 0.4))
+    doorm = lambert("door", (0.7, 0.7, 0.7))
+    # one floor and one ceiling under both rooms (the parts outside room B are never reached)
     g.mesh("floor", quad(v3(0, 0, (zA + zB) / 2), v3(0, 0, (zA - zB) / 2), v3(W, 0, 0)), floor)
     g.mesh("ceiling", quad(v3(0, H, (zA + zB) / 2), v3(W, 0, 0), v3(0, 0, (zA - zB) / 2)), wall)
-    g.mesh("left_wall", quad(v3(-W, H / 2, (zA + zB) / 2), v3(0, H / 2, 0), v3(0, 0, (zA - zB) / 2)), wall)
-    g.mesh("right_wall", quad(v3(W, H / 2, (zA + zB) / 2), v3(0, 0, (zA - zB) / 2), v3(0, H / 2, 0)), wall)
-    g.mesh("wall_A_end", quad(v3(0, H / 2, zA), v3(0, H / 2, 0), v3(W, 0, 0)), wall)
-    g.mesh("wall_B_end", quad(v3(0, H / 2, zB), v3(W, 0, 0), v3(0, H / 2, 0)), wall)
+    walls = [
+        quad(v3(-W, H / 2, zA / 2), v3(0, H / 2, 0), v3(0, 0, zA / 2)),         # A left
+        quad(v3(W, H / 2, zA / 2), v3(0, 0, zA / 2), v3(0, H / 2, 0)),          # A right
+        quad(v3(0, H / 2, zA), v3(0, H / 2, 0), v3(W, 0, 0)),                   # A end
+        quad(v3(bx0, H / 2, zB / 2), v3(0, H / 2, 0), v3(0, 0, -zB / 2)),       # B left
+        quad(v3(bx1, H / 2, zB / 2), v3(0, 0, -zB / 2), v3(0, H / 2, 0)),       # B right
+        quad(v3((bx0 + bx1) / 2, H / 2, zB), v3((bx1 - bx0) / 2, 0, 0), v3(0, H / 2, 0)),  # B end
+    ]
+    g.mesh("walls", np.concatenate(walls), wall)
     # the dividing wall z = 0 (zero thickness, both sides Lambertian) with the opening
     parts = [rect(v3(-W, 0, 0), v3(x0, 0, 0), v3(x0, H, 0), v3(-W, H, 0)),
              rect(v3(x1, 0, 0), v3(W, 0, 0), v3(W, H, 0), v3(x1, H, 0)),
              rect(v3(x0, dh, 0), v3(x1, dh, 0), v3(x1, H, 0), v3(x0, H, 0))]
     g.mesh("dividing_wall", np.concatenate(parts), wall)
     # the door: 4 cm slab hinged at (x0, 0) on room A's face, swung 6° into room B; its
-    # free edge leaves a gap of 2·0.9·sin(3°) = 9.4 cm to the jamb
+    # free edge leaves a gap of 2·0.9·sin(3°) = 9.4 cm to the jamb, open towards room B's
+    # right wall (x = bx1), 40 cm away
     angle = 6.0
     slab = box(v3(x0, 0, -0.04), v3(x1, dh, 0))
     g.mesh("door", transform(slab, rot_y(angle), pivot=v3(x0, 0, 0)), doorm)
-    # the light: on room B's left wall, facing +x (away from the door's gap: no straight
-    # line joins it to room A), so every path to room A bounces in room B first
-    lw, lh = 0.5, 0.35
-    g.mesh("light", quad(v3(-W + 0.002, 1.3, -1.6), v3(0, lh, 0), v3(0, 0, lw)),
-           emitter("light", (1.0, 0.86, 0.7), 700.0))
+    # the light: on room B's left wall, facing +x, onto room B's right wall next to the
+    # gap. Light crosses the gap only travelling -x, so no straight line joins the light
+    # to room A: every path to room A bounces in room B first
+    lw, lh = 0.35, 0.25
+    g.mesh("light", quad(v3(bx0 + 0.002, 1.3, zB / 2), v3(0, lh, 0), v3(0, 0, lw)),
+           emitter("light", (1.0, 0.9, 0.8), 600.0))
     g.set_camera(v3(1.6, 1.55, 3.7), v3(-0.4, 0.85, 0.0), 62.0)
     g.extras["door"] = {"opening_x": [x0, x1], "opening_height": dh, "angle_deg": angle}
     return g
@@ -430,15 +440,16 @@ def glossy_corner():
              "GGX and Lambertian surfaces meeting at corners right next to an area light: where "
              "virtual point lights splotch and clamping them darkens the corners, and where photon "
              "mapping blurs contact shadows and glossy reflections.")
-    # a closed room x, y in [-1, 1], z in [-1, 4]: the camera (cornell-box's) stands at
-    # z = 3.9 with the front wall behind it, so glossy surfaces reflect a lit room, not a void
+    # a closed room x, y in [-1, 1], z in [-1, 4]: the camera (cornell-box's, raised 30 cm
+    # and looking a little down) stands at z = 3.9 with the front wall behind it, so glossy
+    # surfaces reflect a lit room, not a void
     zf = 4.0
     zc, hz = (zf - 1.0) / 2, (zf + 1.0) / 2
     white = lambert("white", (0.8, 0.8, 0.8))
     blue = lambert("blue", (0.2, 0.33, 0.65))
-    copper = ggx("copper_ggx", (0.95, 0.64, 0.54), 0.04)
+    copper = ggx("copper_ggx", (0.95, 0.64, 0.54), 0.1)
     steel = ggx("steel_ggx", (0.75, 0.75, 0.75), 0.09)
-    silver = ggx("silver_ggx", (0.9, 0.9, 0.9), 0.01)
+    silver = ggx("silver_ggx", (0.9, 0.9, 0.9), 0.02)
     g.mesh("floor", quad(v3(0, -1, zc), v3(0, 0, hz), v3(1, 0, 0)), steel)
     g.mesh("ceiling", quad(v3(0, 1, zc), v3(1, 0, 0), v3(0, 0, hz)), white)
     g.mesh("back", quad(v3(0, 0, -1), v3(1, 0, 0), v3(0, 1, 0)), white)
@@ -448,12 +459,12 @@ def glossy_corner():
     # the light hugs the back-left corner of the ceiling, 2 cm from both walls
     g.mesh("light", quad(v3(-0.73, 0.995, -0.73), v3(0.25, 0, 0), v3(0, 0, 0.25)),
            emitter("light", (1.0, 0.9, 0.78), 12.0))
-    # a Lambertian block against the glossy left wall and the back wall, under the light
-    g.mesh("block", box(v3(-1.0, -1.01, -1.0), v3(-0.5, -0.3, -0.55)), white)
+    # a Lambertian block in the corner under the light (sunk 1 cm into both walls and the floor)
+    g.mesh("block", box(v3(-1.01, -1.01, -1.01), v3(-0.5, -0.3, -0.55)), white)
     # a sharp GGX box standing free on the glossy floor
     cube = box(v3(-0.22, -1.0, -0.22), v3(0.22, -0.5, 0.22))
     g.mesh("silver_box", transform(cube, rot_y(-30), t=v3(0.38, 0, 0.05)), silver)
-    g.set_camera(v3(0, 0, 3.9), v3(0, 0, 0), math.degrees(0.6860487863861751))
+    g.set_camera(v3(0, 0.3, 3.9), v3(0, -0.15, 0), math.degrees(0.6860487863861751))
     return g
 
 
