@@ -23,6 +23,26 @@ pub const BUILTIN_SCENES: &[BuiltinScene] = &[
             "the box with a glass and a mirror sphere under a smaller, brighter light: caustics",
         bytes: include_bytes!("../../assets/caustic-glass.gltf"),
     },
+    BuiltinScene {
+        name: "veach-mis",
+        description: "Veach's multiple importance sampling scene: four GGX plates of decreasing roughness reflect four spherical lights of equal power whose radii span a factor of 64, so BSDF sampling wins where a sharp plate reflects a large light, light sampling where a rough plate reflects a small one, and MIS wins everywhere.",
+        bytes: include_bytes!("../../assets/veach-mis.gltf"),
+    },
+    BuiltinScene {
+        name: "door",
+        description: "A closed room lit only through a door left ajar from a lit room next to it: all light arrives after diffuse bounces through a 9 cm gap, so camera paths find it rarely and light paths easily, and light tracing, BDPT and VCM win by large factors.",
+        bytes: include_bytes!("../../assets/door.gltf"),
+    },
+    BuiltinScene {
+        name: "lamp-caustic",
+        description: "A point light (a delta light: no camera path can hit it) over a diffuse table with a glass sphere and a mirror ring: their caustics on the table only light-started paths render, and the caustics seen through the glass (specular-diffuse-specular) only merging renders.",
+        bytes: include_bytes!("../../assets/lamp-caustic.gltf"),
+    },
+    BuiltinScene {
+        name: "glossy-corner",
+        description: "GGX and Lambertian surfaces meeting at corners right next to an area light: where virtual point lights splotch and clamping them darkens the corners, and where photon mapping blurs contact shadows and glossy reflections.",
+        bytes: include_bytes!("../../assets/glossy-corner.gltf"),
+    },
 ];
 
 pub const DEFAULT_SCENE: &str = "cornell-box";
