@@ -144,6 +144,25 @@ def halves_noise(a, b, block, mask=None, min_frac=0.25, floor=1e-4):
     return out
 
 
+def summary(stats):
+    """One readable block: pixel classes, render times, the halves' block-mean noise."""
+    print(f"{stats['scene']}: {stats['width']}x{stats['height']}, {stats['triangles']} triangles, "
+          f"rule {stats['rule']}; pixels: {stats['pixels_path']} path, "
+          f"{stats['pixels_diffuse_integrator']} {stats['rule']['diffuse']}, "
+          f"{stats['pixels_masked_out']} masked out")
+    for r in stats["renders"]:
+        print(f"  {r['integrator']:<8} half {r['half']}: {r['spp']} spp, {r['seconds']:.1f} s")
+    for k, v in stats.items():
+        if isinstance(v, dict) and "mean_rel_diff_per_channel" in v:
+            mean = ", ".join(f"{100 * x:.3f}" for x in v["mean_rel_diff_per_channel"])
+            mx = ", ".join(f"{100 * x:.2f}" for x in v["max_rel_diff_per_channel"])
+            print(f"  {k}: mean |rel diff| R,G,B = {mean} %, max = {mx} % "
+                  f"({v['blocks_compared_per_channel'][1]} blocks)")
+    if "path_over_ptracer_on_diffuse_pixels" in stats:
+        print("  path / ptracer on the diffuse pixels (mean R,G,B): " +
+              ", ".join(f"{x:.4f}" for x in stats["path_over_ptracer_on_diffuse_pixels"]))
+
+
 def write_exr(mi, path, img):
     mi.Bitmap(np.ascontiguousarray(img, dtype=np.float32)).write(path)
 
@@ -278,17 +297,18 @@ def main():
             sel = ~use_path & mask
             stats["path_over_ptracer_on_diffuse_pixels"] = (pm[sel].mean(axis=0) / tm[sel].mean(axis=0)).tolist()
             stats["path_vs_ptracer_block_diff_diffuse_pixels"] = halves_noise(pm, tm, args.block, sel.astype(float))
-        print(json.dumps({k: v for k, v in stats.items() if k != "renders"}, indent=1))
+        summary(stats)
+        with open(os.path.join(args.work, f"{name}-reference.json"), "w") as f:
+            json.dump(stats, f, indent=1)
+        for hf in halves:
+            write_exr(mi, os.path.join(args.work, f"{name}-blend-{hf}.exr"), imgs[hf])
+        write_exr(mi, os.path.join(args.work, f"{name}-reference.exr"), ref)
+        write_png_rgb(mi, os.path.join(args.work, f"{name}-reference.png"), ref, args.exposure)
         if args.out:
             os.makedirs(args.out, exist_ok=True)
             write_exr(mi, os.path.join(args.out, f"{name}.exr"), ref)
             if rule["mask"]:
                 mi.Bitmap(np.where(mask, 255, 0).astype(np.uint8)).write(os.path.join(args.out, f"{name}-mask.png"))
-            with open(os.path.join(args.work, f"{name}-reference.json"), "w") as f:
-                json.dump(stats, f, indent=1)
-            for hf in halves:
-                write_exr(mi, os.path.join(args.work, f"{name}-blend-{hf}.exr"), imgs[hf])
-            write_png_rgb(mi, os.path.join(args.work, f"{name}-reference.png"), ref, args.exposure)
             print(f"wrote {args.out}/{name}.exr" + (f", {name}-mask.png" if rule["mask"] else ""))
 
 
