@@ -138,6 +138,8 @@ def halves_noise(a, b, block, mask=None, min_frac=0.25, floor=1e-4):
     out = {"blocks_compared_per_channel": [int(ok[:, :, c].sum()) for c in range(3)]}
     out["mean_rel_diff_per_channel"] = [float(rel[:, :, c][ok[:, :, c]].mean()) for c in range(3)]
     out["max_rel_diff_per_channel"] = [float(rel[:, :, c][ok[:, :, c]].max()) for c in range(3)]
+    out["median_rel_diff"] = float(np.median(rel[ok]))
+    out["p90_rel_diff"] = float(np.percentile(rel[ok], 90))
     out["rms_rel_diff"] = float(np.sqrt(np.mean(rel[ok] ** 2)))
     # the average of two halves has half the standard deviation of their difference
     out["est_rel_error_of_average_rms"] = out["rms_rel_diff"] / 2
@@ -156,7 +158,8 @@ def summary(stats):
         if isinstance(v, dict) and "mean_rel_diff_per_channel" in v:
             mean = ", ".join(f"{100 * x:.3f}" for x in v["mean_rel_diff_per_channel"])
             mx = ", ".join(f"{100 * x:.2f}" for x in v["max_rel_diff_per_channel"])
-            print(f"  {k}: mean |rel diff| R,G,B = {mean} %, max = {mx} % "
+            print(f"  {k}: mean |rel diff| R,G,B = {mean} %, max = {mx} %, median "
+                  f"{100 * v.get('median_rel_diff', float('nan')):.3f} % "
                   f"({v['blocks_compared_per_channel'][1]} blocks)")
     if "path_over_ptracer_on_diffuse_pixels" in stats:
         print("  path / ptracer on the diffuse pixels (mean R,G,B): " +
@@ -240,6 +243,7 @@ def main():
                                              f"{name} {integ} {half}")
                 if not np.isfinite(img).all():
                     raise SystemExit(f"{integ} {half}: non-finite pixels")
+                img = img.astype(np.float32).astype(np.float64)  # as cached: re-blends agree bit for bit
                 m = {"integrator": integ, "half": half, "spp": spp, "seconds": secs, "cpu_seconds": cpu,
                      "seed_base": seed_base(integ, half), "chunk": args.chunk, "max_depth": args.max_depth,
                      "rr_depth": args.rr_depth if args.rr_depth is not None else 5,
