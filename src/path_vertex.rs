@@ -145,7 +145,7 @@ pub struct LightVertex {
 
 impl LightVertex {
     /// The vertex's surface as the integrators query it.
-    #[inline]
+    #[inline(always)]
     pub fn interaction(&self, scene: &Scene) -> SurfaceInteraction {
         SurfaceInteraction::at(scene, self.p, self.triangle, self.ns, self.uv)
     }
@@ -184,7 +184,7 @@ impl CameraView {
 
 /// Starts a light sub-path: an emitted ray, and its MIS quantities partially (eqs. 31–33;
 /// the hit completes them).
-#[inline]
+#[inline(always)]
 pub fn start_light_subpath(es: &EmissionSample, mis: &MisConstants) -> SubPath {
     let d_vcm = mis.mis(es.pdf_direct / es.pdf_emit);
     let d_vc = if es.delta {
@@ -211,7 +211,7 @@ pub fn start_light_subpath(es: &EmissionSample, mis: &MisConstants) -> SubPath {
 
 /// Starts a camera sub-path along `dir` (eqs. 31–33 for the camera: its density is the
 /// per-pixel direction density of [`Camera::pdf_dir`]).
-#[inline]
+#[inline(always)]
 pub fn start_camera_subpath(view: &CameraView, dir: Vec3, mis: &MisConstants) -> SubPath {
     let cos = dir.dot(view.camera.forward);
     let pdf = Camera::pdf_dir(view.image_plane_distance, cos);
@@ -235,7 +235,7 @@ impl SubPath {
     /// Completes the MIS quantities at the point the ray landed, `distance` away, with cosine
     /// `cos_in` between the surface's geometric normal and the arriving direction: the area
     /// conversion of the forward density (SmallVCM's update after each intersection).
-    #[inline]
+    #[inline(always)]
     pub fn arrive(&mut self, distance: f32, cos_in: f32, mis: &MisConstants) {
         if self.length > 1 || self.finite {
             self.d_vcm *= mis.mis(distance * distance);
@@ -248,7 +248,7 @@ impl SubPath {
 
     /// Samples the next direction at `si` (arrived at from `wo`) and updates the MIS
     /// quantities for it (eqs. 34–36, specular case 53–55). False ends the sub-path.
-    #[inline]
+    #[inline(always)]
     pub fn scatter(
         &mut self,
         si: &SurfaceInteraction,
@@ -287,7 +287,7 @@ impl SubPath {
 
     /// Russian roulette (pbrt-v4 §13.1.5) once the sub-path is `rr_depth` long: survive with
     /// probability min(β·η²/β_start, 0.95), reweighted. False ends the sub-path.
-    #[inline]
+    #[inline(always)]
     pub fn roulette(&mut self, rr_depth: u32, u: f32) -> bool {
         if self.length > rr_depth {
             let survive = (self.beta.max_element() * self.eta_scale / self.beta_start).min(0.95);
@@ -306,7 +306,33 @@ impl SubPath {
 /// [`LightVertex`]. Vertices are produced up to `max_depth − 1` segments from the light, so
 /// that any connection to the camera side stays within `max_depth`. Returns the emission, or
 /// None when no light can emit.
-pub fn trace_light_subpath(
+pub fn trace_light_subpath<V: FnMut(&mut Tracer, &LightVertex, &SurfaceInteraction)>(
+    tracer: &mut Tracer,
+    sampler: &mut Sampler,
+    walk: &WalkSettings,
+    visit: V,
+) -> Option<EmissionSample> {
+    #[cfg(target_arch = "x86_64")]
+    if crate::simd::has_avx2_fma() {
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn avx2<V: FnMut(&mut Tracer, &LightVertex, &SurfaceInteraction)>(
+            tracer: &mut Tracer,
+            sampler: &mut Sampler,
+            walk: &WalkSettings,
+            visit: V,
+        ) -> Option<EmissionSample> {
+            light_subpath(tracer, sampler, walk, visit)
+        }
+        // SAFETY: the processor has AVX2 and FMA (checked just above).
+        return unsafe { avx2(tracer, sampler, walk, visit) };
+    }
+    light_subpath(tracer, sampler, walk, visit)
+}
+
+/// [`trace_light_subpath`]'s walk, compiled twice (with and without AVX2 + FMA: see
+/// [`crate::simd`]; the batched Sobol draw is AVX2 intrinsics).
+#[inline(always)]
+fn light_subpath(
     tracer: &mut Tracer,
     sampler: &mut Sampler,
     walk: &WalkSettings,
@@ -370,7 +396,7 @@ pub struct Contribution {
 }
 
 impl Contribution {
-    #[inline]
+    #[inline(always)]
     pub fn weighted(&self) -> Color {
         self.value * self.weight
     }
@@ -381,7 +407,7 @@ impl Contribution {
 /// for this pass, divided by the number of light sub-paths (so a pass's light sub-paths add
 /// up to one sample per pixel of the splat image): w · β · f · |cos θ_s| · W_e cos θ_c / r² / N,
 /// with W_e cos θ_c = d²/cos³θ_c on the unit-pixel image plane ([`Camera::pdf_dir`]).
-#[inline]
+#[inline(always)]
 pub fn connect_to_camera(
     tracer: &mut Tracer,
     walk: &WalkSettings,
@@ -419,7 +445,7 @@ pub fn connect_to_camera(
 
 /// s = 1: a light sample from camera vertex `si` (arrived at from `wo`; next event estimation,
 /// eqs. 44–45). Visibility tested.
-#[inline]
+#[inline(always)]
 pub fn connect_to_light(
     tracer: &mut Tracer,
     mis: &MisConstants,
@@ -465,7 +491,7 @@ pub fn connect_to_light(
 
 /// s ≥ 2 and t ≥ 2: joins camera vertex `si` (arrived at from `wo`) to light vertex `v`
 /// (eqs. 40–41). Visibility tested.
-#[inline]
+#[inline(always)]
 pub fn connect_vertices(
     tracer: &mut Tracer,
     mis: &MisConstants,
@@ -509,7 +535,7 @@ pub fn connect_vertices(
 
 /// s = 0: the camera sub-path's last ray (along `dir`) landed on emissive triangle `triangle`,
 /// which sends `le` back along it (eq. 43). A light seen straight from the camera has weight 1.
-#[inline]
+#[inline(always)]
 pub fn emission_hit(
     scene: &Scene,
     mis: &MisConstants,
@@ -540,7 +566,7 @@ pub fn emission_hit(
 /// Merging (eqs. 38–39): light vertex `v`, found within the merge radius of camera vertex
 /// `si` (arrived at from `wo`), taken as if it lay at `si`. The value is f·β_light times the
 /// camera sub-path's throughput; the caller applies the kernel, 1/(π r² N).
-#[inline]
+#[inline(always)]
 pub fn merge(
     mis: &MisConstants,
     path: &SubPath,
@@ -600,7 +626,38 @@ pub struct Merging<'a> {
 /// sample (s = 1), the joins to each vertex of its light sub-path `light_path` (s ≥ 2), and
 /// with `merging` the merges with the light vertices within the radius — handing each
 /// contribution to `sink`.
-pub fn camera_strategies(
+pub fn camera_strategies<S: FnMut(Strategy, Contribution)>(
+    tracer: &mut Tracer,
+    sampler: &mut Sampler,
+    walk: &WalkSettings,
+    dir: Vec3,
+    light_path: &[LightVertex],
+    merging: Option<&Merging>,
+    sink: S,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::simd::has_avx2_fma() {
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn avx2<S: FnMut(Strategy, Contribution)>(
+            tracer: &mut Tracer,
+            sampler: &mut Sampler,
+            walk: &WalkSettings,
+            dir: Vec3,
+            light_path: &[LightVertex],
+            merging: Option<&Merging>,
+            sink: S,
+        ) {
+            camera_walk(tracer, sampler, walk, dir, light_path, merging, sink)
+        }
+        // SAFETY: the processor has AVX2 and FMA (checked just above).
+        return unsafe { avx2(tracer, sampler, walk, dir, light_path, merging, sink) };
+    }
+    camera_walk(tracer, sampler, walk, dir, light_path, merging, sink)
+}
+
+/// [`camera_strategies`]' walk, compiled with and without AVX2 + FMA.
+#[inline(always)]
+fn camera_walk(
     tracer: &mut Tracer,
     sampler: &mut Sampler,
     walk: &WalkSettings,
