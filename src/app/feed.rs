@@ -70,6 +70,54 @@ pub struct Tiles {
     pub cols: u32,
     pub tile: (u32, u32),
     pub labels: Vec<String>,
+    /// Each label's tile: (column, row).
+    pub cells: Vec<(u32, u32)>,
+}
+
+/// Where the tiles of a grid go. Strategy layers named `…/s{s}t{t}` are laid out as Veach's
+/// pyramid (thesis fig. 10.3): a row per path length k = s + t − 1, the k + 1 strategies of
+/// that length side by side, s from the left; anything else in rows of ⌈√n⌉.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GridLayout {
+    pub cols: u32,
+    pub rows: u32,
+    pub cells: Vec<(u32, u32)>,
+}
+
+impl GridLayout {
+    pub fn of(labels: &[String]) -> Self {
+        let strategies: Option<Vec<(u32, u32)>> = labels.iter().map(|l| strategy_of(l)).collect();
+        let cells: Vec<(u32, u32)> = match strategies {
+            Some(st) if !st.is_empty() => st.iter().map(|&(s, t)| (s, s + t - 2)).collect(),
+            _ => {
+                let cols = grid_cols(labels.len());
+                (0..labels.len() as u32)
+                    .map(|i| (i % cols, i / cols))
+                    .collect()
+            }
+        };
+        GridLayout {
+            cols: cells.iter().map(|c| c.0 + 1).max().unwrap_or(1),
+            rows: cells.iter().map(|c| c.1 + 1).max().unwrap_or(1),
+            cells,
+        }
+    }
+
+    fn single() -> Self {
+        GridLayout {
+            cols: 1,
+            rows: 1,
+            cells: vec![(0, 0)],
+        }
+    }
+}
+
+/// (s, t) of a layer named `…/s{s}t{t}` with s + t ≥ 2.
+fn strategy_of(label: &str) -> Option<(u32, u32)> {
+    let name = label.rsplit('/').next()?;
+    let (s, t) = name.strip_prefix('s')?.split_once('t')?;
+    let (s, t) = (s.parse::<u32>().ok()?, t.parse::<u32>().ok()?);
+    (s + t >= 2).then_some((s, t))
 }
 
 /// One display image (and B's, when comparing) with what the inspector needs.
@@ -200,14 +248,13 @@ fn layer_image(
     Some(img)
 }
 
-/// Packs layer images into one RGBA float image: a row of `cols` tiles per grid row.
-fn pack(images: &[LayerImage], cols: u32, seq: u64) -> GpuImage {
+/// Packs layer images into one RGBA float image, each at its cell of `layout`.
+fn pack(images: &[LayerImage], layout: &GridLayout, seq: u64) -> GpuImage {
     let (tw, th) = (images[0].width, images[0].height);
-    let rows = (images.len() as u32).div_ceil(cols);
-    let (w, h) = (tw * cols.min(images.len() as u32), th * rows);
+    let (w, h) = (tw * layout.cols, th * layout.rows);
     let mut pixels = vec![[0.0f32; 4]; (w * h) as usize];
-    for (i, img) in images.iter().enumerate() {
-        let (ox, oy) = ((i as u32 % cols) * tw, (i as u32 / cols) * th);
+    for (img, &(c, r)) in images.iter().zip(&layout.cells) {
+        let (ox, oy) = (c * tw, r * th);
         for y in 0..th {
             let dst = ((oy + y) * w + ox) as usize;
             for (d, c) in pixels[dst..dst + tw as usize]
@@ -254,13 +301,19 @@ impl Worker {
     /// Makes a frame from the job, or `None` if there is nothing new to show.
     fn frame(&mut self, job: &Job) -> Option<Frame> {
         let layers = Self::layer_list(&job.layers);
-        let cols = grid_cols(layers.len());
+        let layout = match &job.layers {
+            Layers::One(_) => GridLayout::single(),
+            Layers::Grid(g) => {
+                GridLayout::of(&g.iter().map(|(_, n)| n.clone()).collect::<Vec<_>>())
+            }
+        };
         let tiles = |w: u32, h: u32| match &job.layers {
             Layers::One(_) => None,
             Layers::Grid(g) => Some(Tiles {
-                cols,
+                cols: layout.cols,
                 tile: (w, h),
                 labels: g.iter().map(|(_, n)| n.clone()).collect(),
+                cells: layout.cells.clone(),
             }),
         };
         // Keep the preview's newest pass: the moving view, and the filler for a restart.
@@ -279,7 +332,7 @@ impl Worker {
                 self.preview_cache = Some((p.run, imgs));
                 self.preview_passes = (p.run, spp);
                 if job.main.is_none() {
-                    return self.preview_frame(job, &layers, cols, tiles);
+                    return self.preview_frame(job, &layers, &layout, tiles);
                 }
             }
         }
@@ -307,14 +360,14 @@ impl Worker {
             return None;
         };
         self.seq += 1;
-        let a = Arc::new(pack(&imgs, cols, self.seq));
+        let a = Arc::new(pack(&imgs, &layout, self.seq));
         let (b, run_b, spp_b) = match &job.b {
             Some(bs) => {
                 let bp = bs.film.band_passes();
                 let img = layer_image(&bs.film, &bp, layers[0], None, &stop)?;
                 self.seq += 1;
                 (
-                    Some(Arc::new(pack(&[img], 1, self.seq))),
+                    Some(Arc::new(pack(&[img], &GridLayout::single(), self.seq))),
                     Some(bs.run),
                     bp.iter().copied().min().unwrap_or(0),
                 )
@@ -328,7 +381,7 @@ impl Worker {
         Some(Frame {
             a,
             b,
-            size: full_size_of(layers.len(), cols, w, h),
+            size: (w * layout.cols, h * layout.rows),
             tiles: tiles(w, h),
             preview,
             run: main.run,
@@ -343,7 +396,7 @@ impl Worker {
         &mut self,
         job: &Job,
         layers: &[usize],
-        cols: u32,
+        layout: &GridLayout,
         tiles: impl Fn(u32, u32) -> Option<Tiles>,
     ) -> Option<Frame> {
         let p = job.preview.as_ref()?;
@@ -356,16 +409,12 @@ impl Worker {
             return None;
         }
         self.seq += 1;
-        let a = Arc::new(pack(&imgs, cols, self.seq));
+        let a = Arc::new(pack(&imgs, layout, self.seq));
         let (w, h) = job.size;
-        let full = full_size_of(layers.len(), cols, w, h);
         Some(Frame {
             b: None,
-            size: full,
-            tiles: tiles(
-                full.0 / cols.min(layers.len() as u32),
-                full.1 / (layers.len() as u32).div_ceil(cols),
-            ),
+            size: (w * layout.cols, h * layout.rows),
+            tiles: tiles(w, h),
             preview: true,
             run: p.run,
             run_b: None,
@@ -417,11 +466,6 @@ impl Worker {
             }
         }
     }
-}
-
-fn full_size_of(n: usize, cols: u32, w: u32, h: u32) -> (u32, u32) {
-    let n = n as u32;
-    (w * cols.min(n), h * n.div_ceil(cols))
 }
 
 fn worker(shared: Arc<(Mutex<Shared>, Condvar)>, superseded: Arc<AtomicBool>) {
@@ -477,5 +521,44 @@ fn worker(shared: Arc<(Mutex<Shared>, Condvar)>, superseded: Arc<AtomicBool>) {
                 r();
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// bdpt's (s, t) layers form Veach's pyramid: a row per length, s across; other groups
+    /// fill rows of ⌈√n⌉.
+    #[test]
+    fn strategy_layers_are_laid_out_as_a_pyramid() {
+        let labels: Vec<String> = [
+            "s0t2", "s0t3", "s1t2", "s2t1", "s0t4", "s1t3", "s2t2", "s3t1",
+        ]
+        .iter()
+        .map(|l| format!("weighted/{l}"))
+        .collect();
+        let g = GridLayout::of(&labels);
+        assert_eq!((g.cols, g.rows), (4, 3));
+        assert_eq!(
+            g.cells,
+            vec![
+                (0, 0),
+                (0, 1),
+                (1, 1),
+                (2, 1),
+                (0, 2),
+                (1, 2),
+                (2, 2),
+                (3, 2)
+            ]
+        );
+        let other = GridLayout::of(&[
+            "weighted/bsdf".into(),
+            "weighted/light".into(),
+            "x/y".into(),
+        ]);
+        assert_eq!((other.cols, other.rows), (2, 2));
+        assert_eq!(other.cells, vec![(0, 0), (1, 0), (0, 1)]);
     }
 }

@@ -101,11 +101,8 @@ fn decorate(
     let Some(f) = frame else { return };
     if let Some(tiles) = &f.tiles {
         let (tw, th) = (tiles.tile.0 as f32 * scale, tiles.tile.1 as f32 * scale);
-        for (i, label) in tiles.labels.iter().enumerate() {
-            let (c, r) = (
-                (i as u32 % tiles.cols) as f32,
-                (i as u32 / tiles.cols) as f32,
-            );
+        for (label, &(c, r)) in tiles.labels.iter().zip(&tiles.cells) {
+            let (c, r) = (c as f32, r as f32);
             let tile = egui::Rect::from_min_size(
                 rect.min + egui::vec2(c * tw, r * th),
                 egui::vec2(tw, th),
@@ -265,10 +262,11 @@ fn probe(state: &ViewerState, f: &Frame, at: egui::Vec2) -> Option<PixelProbe> {
     let v = img.fetch(x, y, f.size);
     let (layer, px, py) = match &f.tiles {
         Some(t) => {
-            let (c, r) = (x / t.tile.0.max(1), y / t.tile.1.max(1));
-            let i = (r * t.cols + c) as usize;
+            let cell = (x / t.tile.0.max(1), y / t.tile.1.max(1));
+            // An empty cell of the pyramid is no layer.
+            let i = t.cells.iter().position(|&c| c == cell)?;
             (
-                t.labels.get(i).cloned().unwrap_or_default(),
+                t.labels[i].clone(),
                 x % t.tile.0.max(1),
                 y % t.tile.1.max(1),
             )

@@ -38,6 +38,8 @@ pub struct ViewerOptions {
     pub scene: Option<String>,
     pub integrator: Option<String>,
     pub size: Option<(u32, u32)>,
+    /// Start showing this layer group as a grid (e.g. `weighted`).
+    pub grid: Option<String>,
     /// Print a statistics line to stdout every second (for scripts and the window test).
     pub print_stats: bool,
     /// Close the window after this many seconds.
@@ -142,6 +144,10 @@ impl ViewerApp {
         };
         if let Some(s) = &opts.scene {
             persisted.scene = s.clone();
+        }
+        if let Some(g) = &opts.grid {
+            persisted.grid = true;
+            persisted.grid_group = g.clone();
         }
         if let Some(i) = &opts.integrator {
             crate::integrators::find(i)?;

@@ -137,8 +137,16 @@ pub fn stats_line(prefix: &str, s: &Stats, moving: bool, paused: bool) -> String
     } else {
         "rendering"
     };
+    let light_paths = if s.light_paths > 0 {
+        format!(
+            " | {:.2} M light paths/s",
+            s.light_paths_per_second() * 1e-6
+        )
+    } else {
+        String::new()
+    };
     format!(
-        "{prefix}{} | {} spp | {:.1} s | {:.2} M samples/s | {:.2} M rays/s | {} dropped | {state}",
+        "{prefix}{} | {} spp | {:.1} s | {:.2} M samples/s{light_paths} | {:.2} M rays/s | {} dropped | {state}",
         s.integrator,
         s.spp,
         s.elapsed,

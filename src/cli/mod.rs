@@ -147,6 +147,9 @@ pub struct ViewArgs {
     /// Window size WIDTHxHEIGHT in points
     #[arg(long, value_parser = parse_size)]
     window: Option<(u32, u32)>,
+    /// Show a layer group as a grid of tiles (e.g. `weighted`: bdpt's (s, t) pyramid)
+    #[arg(long, value_name = "GROUP")]
+    grid: Option<String>,
     /// Print a statistics line every second (also: BIDIRLAB_PRINT_STATS=1)
     #[arg(long)]
     print_stats: bool,
@@ -188,6 +191,7 @@ fn view(a: ViewArgs) -> Result<(), String> {
         scene: a.scene,
         integrator: a.integrator,
         size: a.size,
+        grid: a.grid,
         print_stats: a.print_stats || print_env,
         exit_after: a.exit_after,
         bench: a.bench,
