@@ -139,10 +139,16 @@ pub fn median(mut v: Vec<f64>) -> f64 {
 pub struct IntegratorFigures {
     pub label: String,
     pub samples_per_second: f64,
+    pub light_paths_per_second: f64,
     pub rays_per_second: f64,
     pub rays_per_sample: f64,
     /// Fraction of the render time spent in BVH queries (from the replay).
     pub trace_share: f64,
+    /// Fractions of the render time in the light phases' tracing, in merge-grid / photon-map
+    /// builds, and in adding splats to the film (medians over the runs).
+    pub light_share: f64,
+    pub build_share: f64,
+    pub splat_share: f64,
 }
 
 /// Renders `seconds` of `integrator` (median of `repeats`), then replays its rays of one
@@ -154,17 +160,27 @@ pub fn measure_integrator(
     size: (u32, u32),
     seconds: f64,
     repeats: usize,
+    threads: usize,
 ) -> Result<IntegratorFigures, String> {
-    let mut sps = Vec::new();
-    let mut rps = Vec::new();
+    let (mut sps, mut lps, mut rps) = (Vec::new(), Vec::new(), Vec::new());
+    let mut shares = [Vec::new(), Vec::new(), Vec::new()];
     for r in 0..repeats.max(1) {
         let mut s = RenderSettings::new(integrator, size.0, size.1);
         s.params = params.to_vec();
         s.time_limit = Some(seconds);
         s.seed = r as u64;
+        s.threads = threads;
         let (_, st) = render_blocking(scene.clone(), s)?;
         sps.push(st.samples_per_second());
+        lps.push(st.light_paths_per_second());
         rps.push(st.rays_per_second());
+        let t = st.elapsed.max(1e-9);
+        for (v, x) in shares
+            .iter_mut()
+            .zip([st.light_seconds, st.build_seconds, st.splat_seconds])
+        {
+            v.push(x / t);
+        }
     }
     // Replay: four passes of 64×64 (the camera phase on this thread), with the rays recorded.
     let (integ, values) = crate::integrators::create(integrator, params)?;
@@ -195,10 +211,73 @@ pub fn measure_integrator(
                     .join(", ")
             )
         },
-        samples_per_second: median(sps.clone()),
+        samples_per_second: median(sps),
+        light_paths_per_second: median(lps),
         rays_per_second: median(rps),
         rays_per_sample: log.len() as f64 / samples as f64,
         trace_share: (trace_time / render_time).min(1.0),
+        light_share: median(shares[0].clone()),
+        build_share: median(shares[1].clone()),
+        splat_share: median(shares[2].clone()),
+    })
+}
+
+/// What a process run by the benchmark printed, how long it took and the most memory it held.
+pub struct ProcessRun {
+    pub stdout: String,
+    pub wall_seconds: f64,
+    /// Peak resident set size in MiB: the largest `VmHWM` the process reported while it ran,
+    /// read from /proc every 10 ms. (`wait4`'s `ru_maxrss` would include the benchmark's own
+    /// memory, which a child holds a copy of until it execs.)
+    pub peak_mib: f64,
+}
+
+/// Runs `command` to completion, measuring its wall time and peak memory: a peer renderer and
+/// our own renders are measured the same way, each in a process of its own.
+pub fn run_measured(command: &mut std::process::Command) -> Result<ProcessRun, String> {
+    use std::io::Read;
+    let t = Instant::now();
+    let mut child = command
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .map_err(|e| format!("cannot start {command:?}: {e}"))?;
+    let mut out = child.stdout.take();
+    let reader = std::thread::spawn(move || {
+        let mut s = String::new();
+        if let Some(o) = out.as_mut() {
+            let _ = o.read_to_string(&mut s);
+        }
+        s
+    });
+    let status_file = format!("/proc/{}/status", child.id());
+    let mut peak_kib = 0.0f64;
+    let status = loop {
+        if let Ok(text) = std::fs::read_to_string(&status_file) {
+            if let Some(kib) = text
+                .lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1))
+                .and_then(|v| v.parse::<f64>().ok())
+            {
+                peak_kib = peak_kib.max(kib);
+            }
+        }
+        match child.try_wait() {
+            Ok(Some(status)) => break status,
+            Ok(None) => std::thread::sleep(std::time::Duration::from_millis(10)),
+            Err(e) => return Err(format!("waiting for {command:?}: {e}")),
+        }
+    };
+    let wall_seconds = t.elapsed().as_secs_f64();
+    let stdout = reader.join().unwrap_or_default();
+    if !status.success() {
+        return Err(format!("{command:?} failed ({status}): {stdout}"));
+    }
+    Ok(ProcessRun {
+        stdout,
+        wall_seconds,
+        peak_mib: peak_kib / 1024.0,
     })
 }
 
@@ -214,7 +293,7 @@ mod tests {
         let (rate, hits) = trace_rate(&s, &rays, 1).unwrap();
         assert!(rate > 0.0 && hits > 0 && hits < 1000);
         let scene = Arc::new(s);
-        let f = measure_integrator(&scene, "mis", &[], (16, 16), 0.05, 1).unwrap();
+        let f = measure_integrator(&scene, "mis", &[], (16, 16), 0.05, 1, 0).unwrap();
         assert!(
             f.rays_per_sample >= 1.0 && f.trace_share > 0.0 && f.trace_share <= 1.0,
             "{f:?}"

@@ -132,6 +132,19 @@ impl SurfaceInteraction {
         (f, self.bsdf.pdf(lo, li))
     }
 
+    /// f(wo, wi)·|cos θi| with the densities of sampling `wi` given `wo` (forward) and `wo`
+    /// given `wi` (reverse), sharing their frame changes: what a connection of two sub-paths
+    /// needs at each end, for its contribution and its MIS weight.
+    #[inline(always)]
+    pub fn eval_connection(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> (Color, f32, f32) {
+        if !self.sides_agree(wo, wi) {
+            return (Color::ZERO, 0.0, 0.0);
+        }
+        let (lo, li) = (self.shading.to_local(wo), self.shading.to_local(wi));
+        let f = self.bsdf.eval(lo, li) * (li.z.abs() * self.adjoint_correction(wo, wi, mode));
+        (f, self.bsdf.pdf(lo, li), self.bsdf.pdf(li, lo))
+    }
+
     /// f(wo, wi) without the cosine, and the density of sampling `wi` given `wo`, for camera
     /// paths (radiance): what a density estimate at this point weighs an arriving photon by.
     #[inline(always)]

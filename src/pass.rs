@@ -19,14 +19,26 @@ use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
+use std::time::Instant;
 
-/// Running totals shared by the pass workers (both phases).
+fn add_nanos(total: &AtomicU64, since: Instant) {
+    total.fetch_add(since.elapsed().as_nanos() as u64, Ordering::Relaxed);
+}
+
+/// Running totals shared by the pass workers (both phases), and where the light phases'
+/// time went, for the benchmark's breakdown.
 #[derive(Default)]
 pub struct PassTotals {
     pub samples: AtomicU64,
     pub light_paths: AtomicU64,
     pub closest_rays: AtomicU64,
     pub shadow_rays: AtomicU64,
+    /// Wall time of the light phases' sub-path tracing (their splats' merge excluded).
+    pub light_nanos: AtomicU64,
+    /// Wall time of merge-grid and photon-map builds.
+    pub build_nanos: AtomicU64,
+    /// Wall time of adding splats to the film.
+    pub splat_nanos: AtomicU64,
 }
 
 impl PassTotals {
@@ -115,6 +127,14 @@ impl<'a> LightPhase<'a> {
         (self.stop)()
     }
 
+    /// Runs `build` (a merge grid's or a photon map's construction), its time counted as such.
+    pub fn build<R>(&self, build: impl FnOnce() -> R) -> R {
+        let started = Instant::now();
+        let r = build();
+        add_nanos(&self.totals.build_nanos, started);
+        r
+    }
+
     /// Traces `count` light sub-paths in parallel: `trace` gets each one's context and pushes
     /// what it keeps onto the vector it is given. Returns the kept items in index order, or
     /// None if the session asked the pass to stop first (nothing is kept then, and no splat
@@ -133,6 +153,7 @@ impl<'a> LightPhase<'a> {
             .map(|_| Mutex::new(SplatBuffer::new(self.width, self.height, layers)))
             .collect();
         let seed = mix64(self.seed ^ LIGHT_STREAM_SALT);
+        let started = Instant::now();
         let chunks: Vec<Option<(Vec<T>, Vec<u32>)>> = (0..count.div_ceil(CHUNK))
             .into_par_iter()
             .map(|c| {
@@ -167,9 +188,11 @@ impl<'a> LightPhase<'a> {
                 Some((items, ends))
             })
             .collect();
+        add_nanos(&self.totals.light_nanos, started);
         if chunks.iter().any(Option::is_none) || self.stopped() {
             return None;
         }
+        let started = Instant::now();
         if self.film.splat_passes() == self.pass {
             let splats: Vec<SplatBuffer> = buffers
                 .into_iter()
@@ -177,6 +200,7 @@ impl<'a> LightPhase<'a> {
                 .collect();
             self.film.add_splat_pass(&splats);
         }
+        add_nanos(&self.totals.splat_nanos, started);
         let mut out = LightPaths {
             items: Vec::new(),
             ends: Vec::with_capacity(count),

@@ -419,14 +419,13 @@ pub fn connect_to_camera(
     if !(c.pdf_dir > 0.0) {
         return None;
     }
-    let f = si.eval_cos(v.wo, c.to_camera, TransportMode::Importance);
+    let (f, _, pdf_rev) = si.eval_connection(v.wo, c.to_camera, TransportMode::Importance);
     if !(f.max_element() > 0.0) {
         return None;
     }
     // The camera's density of this vertex, in area measure: the per-pixel direction density
     // turned into area at the surface (SmallVCM's imageToSurfaceFactor).
     let pdf_camera_area = c.pdf_dir * si.ng.dot(c.to_camera).abs() / (c.distance * c.distance);
-    let pdf_rev = si.pdf(c.to_camera, v.wo);
     let w_light = mis.mis(pdf_camera_area / mis.light_paths)
         * (mis.vm_factor + v.d_vcm + v.d_vc * mis.mis(pdf_rev));
     let value = v.beta * f * (c.pdf_dir / (c.distance * c.distance * mis.light_paths));
@@ -457,7 +456,7 @@ pub fn connect_to_light(
 ) -> Option<Contribution> {
     let scene = tracer.scene;
     let ls = sample_li(scene, si.p, u_select, u)?;
-    let (f, pdf_bsdf) = si.eval_cos_and_pdf(wo, ls.wi, TransportMode::Radiance);
+    let (f, pdf_bsdf, pdf_rev) = si.eval_connection(wo, ls.wi, TransportMode::Radiance);
     if !(f.max_element() > 0.0 && ls.li.max_element() > 0.0 && ls.pdf > 0.0) {
         return None;
     }
@@ -476,7 +475,6 @@ pub fn connect_to_light(
     } else {
         1.0
     };
-    let pdf_rev = si.pdf(ls.wi, wo);
     let w_camera = mis.mis(pdf_emit * cos_here / (pdf_direct * dist2))
         * (mis.vm_factor + path.d_vcm + path.d_vc * mis.mis(pdf_rev));
     let from = si.spawn_origin(ls.wi);
@@ -489,8 +487,8 @@ pub fn connect_to_light(
     })
 }
 
-/// s ≥ 2 and t ≥ 2: joins camera vertex `si` (arrived at from `wo`) to light vertex `v`
-/// (eqs. 40–41). Visibility tested.
+/// s ≥ 2 and t ≥ 2: joins camera vertex `si` (arrived at from `wo`) to light vertex `v`,
+/// whose surface is `light_si` (eqs. 40–41). Visibility tested.
 #[inline(always)]
 pub fn connect_vertices(
     tracer: &mut Tracer,
@@ -499,6 +497,7 @@ pub fn connect_vertices(
     si: &SurfaceInteraction,
     wo: Vec3,
     v: &LightVertex,
+    light_si: &SurfaceInteraction,
 ) -> Option<Contribution> {
     let d = v.p - si.p;
     let dist2 = d.length_squared();
@@ -506,22 +505,23 @@ pub fn connect_vertices(
         return None;
     }
     let dir = d / dist2.sqrt();
-    let (f_camera, pdf_camera) = si.eval_cos_and_pdf(wo, dir, TransportMode::Radiance);
+    let (f_camera, pdf_camera, pdf_camera_rev) =
+        si.eval_connection(wo, dir, TransportMode::Radiance);
     if !(f_camera.max_element() > 0.0) {
         return None;
     }
-    let light_si = v.interaction(tracer.scene);
-    let (f_light, pdf_light) = light_si.eval_cos_and_pdf(v.wo, -dir, TransportMode::Importance);
+    let (f_light, pdf_light, pdf_light_rev) =
+        light_si.eval_connection(v.wo, -dir, TransportMode::Importance);
     if !(f_light.max_element() > 0.0) {
         return None;
     }
     // Each side's density of the other's vertex, in area measure there.
     let pdf_camera_area = pdf_camera * light_si.ng.dot(dir).abs() / dist2;
     let pdf_light_area = pdf_light * si.ng.dot(dir).abs() / dist2;
-    let w_light = mis.mis(pdf_camera_area)
-        * (mis.vm_factor + v.d_vcm + v.d_vc * mis.mis(light_si.pdf(-dir, v.wo)));
+    let w_light =
+        mis.mis(pdf_camera_area) * (mis.vm_factor + v.d_vcm + v.d_vc * mis.mis(pdf_light_rev));
     let w_camera = mis.mis(pdf_light_area)
-        * (mis.vm_factor + path.d_vcm + path.d_vc * mis.mis(si.pdf(dir, wo)));
+        * (mis.vm_factor + path.d_vcm + path.d_vc * mis.mis(pdf_camera_rev));
     let from = si.spawn_origin(dir);
     let to = light_si.spawn_origin(-dir);
     if tracer.occluded(from, to, si.triangle, v.triangle) {
@@ -669,6 +669,8 @@ fn camera_walk(
     let scene = tracer.scene;
     let mis = &walk.mis;
     let mut path = start_camera_subpath(&walk.view, dir, mis);
+    // The light sub-path's surfaces, rebuilt once for all the camera vertices that join them.
+    let mut light_surfaces: [Option<SurfaceInteraction>; 16] = [None; 16];
     // A vertex's numbers are drawn one vertex ahead (see the path tracer).
     let mut u_vertex: [Vec2; 4] = sampler.next_2d_array();
     while let Some(hit) = tracer.intersect(path.origin, path.dir, path.skip) {
@@ -691,11 +693,19 @@ fn camera_walk(
                 if let Some(c) = connect_to_light(tracer, mis, &path, &si, wo, u_select, u_light) {
                     sink(Strategy::Connection { s: 1, t }, c);
                 }
-                for v in light_path {
+                for (k, v) in light_path.iter().enumerate() {
                     if v.length + path.length + 1 > walk.max_depth {
                         break; // the sub-path's vertices come in order of length
                     }
-                    if let Some(c) = connect_vertices(tracer, mis, &path, &si, wo, v) {
+                    let rebuilt;
+                    let light_si = match light_surfaces.get_mut(k) {
+                        Some(cached) => &*cached.get_or_insert_with(|| v.interaction(scene)),
+                        None => {
+                            rebuilt = v.interaction(scene);
+                            &rebuilt
+                        }
+                    };
+                    if let Some(c) = connect_vertices(tracer, mis, &path, &si, wo, v, light_si) {
                         sink(Strategy::Connection { s: v.length + 1, t }, c);
                     }
                 }

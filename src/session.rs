@@ -63,6 +63,11 @@ pub struct Stats {
     pub samples: u64,
     /// Light sub-paths (photons, VPL paths) traced by the light phases.
     pub light_paths: u64,
+    /// Seconds of the light phases' tracing, of merge-grid and photon-map builds, and of
+    /// adding splats to the film (the rest of `elapsed` is the camera phases).
+    pub light_seconds: f64,
+    pub build_seconds: f64,
+    pub splat_seconds: f64,
     pub closest_rays: u64,
     pub shadow_rays: u64,
     /// Samples rejected for a NaN or infinite value.
@@ -372,6 +377,9 @@ impl RenderSession {
             elapsed,
             samples: s.totals.samples.load(Ordering::Relaxed),
             light_paths: s.totals.light_paths.load(Ordering::Relaxed),
+            light_seconds: s.totals.light_nanos.load(Ordering::Relaxed) as f64 * 1e-9,
+            build_seconds: s.totals.build_nanos.load(Ordering::Relaxed) as f64 * 1e-9,
+            splat_seconds: s.totals.splat_nanos.load(Ordering::Relaxed) as f64 * 1e-9,
             closest_rays: s.totals.closest_rays.load(Ordering::Relaxed),
             shadow_rays: s.totals.shadow_rays.load(Ordering::Relaxed),
             dropped: self.run.film.dropped(),

@@ -197,7 +197,8 @@ def _write_ply(path, positions, faces):
         f.write(rec.tobytes())
 
 
-def gltf_to_mitsuba_dict(path, tmpdir, max_depth=8, spp=16, resolution=None, seed=0, rr_depth=None):
+def gltf_to_mitsuba_dict(path, tmpdir, max_depth=8, spp=16, resolution=None, seed=0, rr_depth=None,
+                         integrator="path"):
     """Return (scene_dict, info) for the glTF file at `path`."""
     with open(path, "r") as f:
         gltf = json.load(f)
@@ -287,7 +288,7 @@ def gltf_to_mitsuba_dict(path, tmpdir, max_depth=8, spp=16, resolution=None, see
         "film": {"type": "hdrfilm", "width": width, "height": height,
                  "rfilter": {"type": "box"}, "pixel_format": "rgb"},
     }
-    scene["integrator"] = {"type": "path", "max_depth": int(max_depth)}
+    scene["integrator"] = {"type": integrator, "max_depth": int(max_depth)}
     if rr_depth is not None:  # Mitsuba's default is 5 (Russian roulette from the 5th segment)
         scene["integrator"]["rr_depth"] = int(rr_depth)
     return scene, dict(width=width, height=height, triangles=n_tris, shapes=n_shapes, camera=cname)
@@ -400,7 +401,7 @@ def run_timings(args, tmpdir):
         spp = spp_map[variant]
         mi, dr, threads = _set_variant(variant, args.threads)
         scene_dict, info = gltf_to_mitsuba_dict(args.scene, tmpdir, max_depth=args.max_depth, spp=spp,
-                                             rr_depth=args.rr_depth)
+                                             rr_depth=args.rr_depth, integrator=args.integrator)
         t0 = time.perf_counter()
         scene = mi.load_dict(scene_dict)
         load_s = time.perf_counter() - t0
@@ -456,6 +457,8 @@ def main():
     ap.add_argument("--spp", default="64",
                     help="samples per pixel: one number, or per variant: scalar_rgb=64,llvm_ad_rgb=256")
     ap.add_argument("--max-depth", type=int, default=8, help="path segments (-1 = unlimited)")
+    ap.add_argument("--integrator", default="path", choices=["path", "ptracer"],
+                    help="Mitsuba integrator to time: path (bidirlab's mis) or ptracer (its light tracer)")
     ap.add_argument("--rr-depth", type=int, default=None,
                     help="path integrator rr_depth (Mitsuba default 5; a value > max depth disables RR)")
     ap.add_argument("--repeats", type=int, default=3, help="timed renders per variant (median reported)")

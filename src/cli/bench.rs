@@ -1,7 +1,12 @@
-//! `bidirlab bench`: prints the speed table of the README (see `bidirlab::bench`).
+//! `bidirlab bench`: prints the speed tables of the README (see `bidirlab::bench`): BVH
+//! queries on a million triangles; every integrator on each scene with where its time goes;
+//! and, side by side in the same run, Mitsuba 3 (`path` and `ptracer`) and SmallVCM.
 
-use bidirlab::bench::{height_field, measure_integrator, median, random_rays, trace_rate};
+use bidirlab::bench::{
+    height_field, measure_integrator, median, random_rays, run_measured, trace_rate,
+};
 use bidirlab::scene::builtin;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::Arc;
 use std::time::Instant;
@@ -12,15 +17,45 @@ pub struct BenchOptions {
     pub grid: u32,
     pub mitsuba: bool,
     pub sampler: Option<String>,
+    pub scenes: Vec<String>,
+    pub integrators: Vec<String>,
+    pub smallvcm: Option<PathBuf>,
+    pub threads: usize,
 }
 
+/// The bench's image size and path length (SCENES.md's segments).
+const SIZE: u32 = 256;
+const MAX_DEPTH: u32 = 8;
+
 pub fn bench(o: &BenchOptions) -> Result<(), String> {
-    let threads = rayon::current_num_threads();
+    let threads = if o.threads > 0 {
+        o.threads
+    } else {
+        rayon::current_num_threads()
+    };
     println!(
         "bidirlab bench: {threads} threads, medians of {} runs",
         o.repeats
     );
+    acceleration(o, threads)?;
+    let scenes = if o.scenes.is_empty() {
+        vec!["cornell-box".to_string()]
+    } else {
+        o.scenes.clone()
+    };
+    for scene in &scenes {
+        let rates = integrators(o, scene, threads)?;
+        if o.mitsuba {
+            mitsuba(o, scene, threads, &rates)?;
+        }
+    }
+    if let Some(binary) = &o.smallvcm {
+        smallvcm(o, binary, threads)?;
+    }
+    Ok(())
+}
 
+fn acceleration(o: &BenchOptions, threads: usize) -> Result<(), String> {
     let t = Instant::now();
     let field = height_field(o.grid);
     let (used, lanes) = field.accel.block_lanes();
@@ -56,68 +91,133 @@ pub fn bench(o: &BenchOptions) -> Result<(), String> {
             all * 1e-6
         );
     }
+    Ok(())
+}
 
-    let scene = Arc::new(builtin::open("cornell-box").map_err(|e| e.to_string())?);
+/// Every integrator (or those asked for) on `scene`; returns the samples/s of each, by label.
+fn integrators(
+    o: &BenchOptions,
+    scene: &str,
+    threads: usize,
+) -> Result<Vec<(String, f64)>, String> {
+    let loaded = Arc::new(builtin::open(scene).map_err(|e| e.to_string())?);
     println!(
-        "\nintegrators on cornell-box, 256×256, max depth 8 ({:.0} s per run): samples/s, rays/s, and the share of time in BVH queries (replayed alone)",
+        "\nintegrators on {scene}, {SIZE}×{SIZE}, max depth {MAX_DEPTH} ({:.0} s per run): where the \
+         time goes — BVH queries (replayed alone), the light phase's sub-path tracing, merge-grid and \
+         photon-map builds, splats added to the film; the rest is the camera phase's shading",
         o.seconds
     );
     println!(
-        "  {:<22} {:>13} {:>11} {:>11} {:>9}",
-        "integrator", "M samples/s", "M rays/s", "rays/spp", "tracing"
+        "  {:<28} {:>11} {:>11} {:>9} {:>9} {:>8} {:>7} {:>7} {:>6}",
+        "integrator",
+        "M samples/s",
+        "M lpaths/s",
+        "M rays/s",
+        "rays/spp",
+        "tracing",
+        "light",
+        "builds",
+        "film"
     );
     // Each integrator with its default sampler; then `mis` again with the independent
     // sampler, which is what the Mitsuba scene uses, for a like-for-like ratio.
-    let mut runs: Vec<(&str, Option<String>)> = bidirlab::integrators::registry()
+    let names: Vec<String> = if o.integrators.is_empty() {
+        bidirlab::integrators::names()
+            .iter()
+            .map(|s| s.to_string())
+            .collect()
+    } else {
+        o.integrators.clone()
+    };
+    let mut runs: Vec<(String, Option<String>)> = names
         .iter()
-        .map(|info| (info.name, o.sampler.clone()))
+        .map(|n| (n.clone(), o.sampler.clone()))
         .collect();
-    if o.sampler.is_none() {
-        runs.push(("mis", Some("independent".into())));
+    if o.sampler.is_none() && names.iter().any(|n| n == "mis") {
+        runs.push(("mis".into(), Some("independent".into())));
     }
-    let mut mis_rates: Vec<(String, f64)> = Vec::new();
+    let mut rates = Vec::new();
     for (name, sampler) in runs {
-        let mut params = vec![("max_depth".to_string(), "8".to_string())];
+        let mut params = vec![("max_depth".to_string(), MAX_DEPTH.to_string())];
         if let Some(s) = &sampler {
             params.push(("sampler".into(), s.clone()));
         }
-        let f = measure_integrator(&scene, name, &params, (256, 256), o.seconds, o.repeats)?;
+        let f = measure_integrator(
+            &loaded,
+            &name,
+            &params,
+            (SIZE, SIZE),
+            o.seconds,
+            o.repeats,
+            threads,
+        )?;
         let label = match &sampler {
             Some(s) if o.sampler.is_none() => format!("{name} ({s})"),
-            _ => name.to_string(),
+            _ => name.clone(),
         };
-        if name == "mis" {
-            mis_rates.push((label.clone(), f.samples_per_second));
-        }
+        let pct = |x: f64| format!("{:.0}%", 100.0 * x);
         println!(
-            "  {:<22} {:>13.3} {:>11.2} {:>11.2} {:>8.0}%",
+            "  {:<28} {:>11.3} {:>11.3} {:>9.2} {:>9.1} {:>8} {:>7} {:>7} {:>6}",
             label,
             f.samples_per_second * 1e-6,
+            f.light_paths_per_second * 1e-6,
             f.rays_per_second * 1e-6,
             f.rays_per_sample,
-            100.0 * f.trace_share
+            pct(f.trace_share),
+            pct(f.light_share),
+            pct(f.build_share),
+            pct(f.splat_share),
         );
+        rates.push((label, f.samples_per_second));
     }
+    Ok(rates)
+}
 
-    if o.mitsuba {
-        println!("\nMitsuba 3 `path` on the same scene, resolution and depth (bench/mitsuba/mitsuba_bench.py):");
-        let json =
-            std::env::temp_dir().join(format!("bidirlab-mitsuba-{}.json", std::process::id()));
+/// The glTF file of a scene name (Mitsuba reads the file itself).
+fn scene_file(scene: &str) -> PathBuf {
+    if builtin::names().contains(&scene) {
+        PathBuf::from(format!("assets/{scene}.gltf"))
+    } else {
+        PathBuf::from(scene)
+    }
+}
+
+/// Mitsuba 3's `path` (against `mis`) and `ptracer` (against `light`) on the same scene,
+/// resolution, depth and threads.
+fn mitsuba(
+    o: &BenchOptions,
+    scene: &str,
+    threads: usize,
+    rates: &[(String, f64)],
+) -> Result<(), String> {
+    println!(
+        "\nMitsuba 3 on {scene}, same resolution, depth and threads (bench/mitsuba/mitsuba_bench.py):"
+    );
+    for (integrator, ours) in [("path", "mis"), ("ptracer", "light")] {
+        let json = std::env::temp_dir().join(format!(
+            "bidirlab-mitsuba-{integrator}-{}.json",
+            std::process::id()
+        ));
         let status = Command::new("python3")
+            .arg("bench/mitsuba/mitsuba_bench.py")
+            .arg(scene_file(scene))
             .args([
-                "bench/mitsuba/mitsuba_bench.py",
-                "assets/cornell-box.gltf",
+                "--integrator",
+                integrator,
                 "--variants",
                 "scalar_rgb,llvm_ad_rgb",
                 "--spp",
                 "scalar_rgb=64,llvm_ad_rgb=256",
                 "--max-depth",
-                "8",
+                &MAX_DEPTH.to_string(),
+                "--threads",
+                &threads.to_string(),
                 "--repeats",
                 &o.repeats.to_string(),
                 "--json",
             ])
             .arg(&json)
+            .stdout(std::process::Stdio::null())
             .status()
             .map_err(|e| format!("cannot run python3 for the Mitsuba comparison: {e}"))?;
         if !status.success() {
@@ -130,21 +230,172 @@ pub fn bench(o: &BenchOptions) -> Result<(), String> {
         for r in v["results"].as_array().into_iter().flatten() {
             let variant = r["variant"].as_str().unwrap_or("?");
             let rate = r["samples_per_second"].as_f64().unwrap_or(0.0);
-            let ratios: Vec<String> = mis_rates
+            let ratios: Vec<String> = rates
                 .iter()
-                .map(|(label, mis)| {
-                    let ratio = if rate > 0.0 { mis / rate } else { 0.0 };
+                .filter(|(label, _)| label == ours || label.starts_with(&format!("{ours} (")))
+                .map(|(label, r_ours)| {
+                    let ratio = if rate > 0.0 { r_ours / rate } else { 0.0 };
                     format!("{label} / this = {ratio:.2}")
                 })
                 .collect();
             println!(
                 "  {:<22} {:>13.3} M samples/s   {}",
-                variant,
+                format!("{integrator} {variant}"),
                 rate * 1e-6,
                 ratios.join(", ")
             );
         }
         let _ = std::fs::remove_file(&json);
     }
+    Ok(())
+}
+
+/// SmallVCM's algorithms and ours on SmallVCM's Cornell box (bench/smallvcm/smallvcm-box.gltf
+/// is our copy of its scene), 256×256, 8 segments, the same threads, each in its own process,
+/// timed by wall clock and measured by peak memory the same way. SmallVCM must be the build
+/// bench/smallvcm/README.md describes (with `-s 4 -l -r -n` and a wall-time line).
+fn smallvcm(o: &BenchOptions, binary: &Path, threads: usize) -> Result<(), String> {
+    let help = Command::new(binary)
+        .arg("-h")
+        .output()
+        .map_err(|e| format!("cannot run SmallVCM at {}: {e}", binary.display()))?;
+    let help =
+        String::from_utf8_lossy(&help.stdout).to_string() + &String::from_utf8_lossy(&help.stderr);
+    if !help.contains("-l") || !help.contains("-r") {
+        return Err(format!(
+            "{} is an unmodified SmallVCM: it has no -l/-r options and would render the wrong scene (see bench/smallvcm/README.md)",
+            binary.display()
+        ));
+    }
+    let me = std::env::current_exe().map_err(|e| e.to_string())?;
+    let scene = "bench/smallvcm/smallvcm-box.gltf";
+    let out = std::env::temp_dir().join(format!("bidirlab-svcm-{}", std::process::id()));
+    println!(
+        "\nSmallVCM ({}) against bidirlab on its Cornell box ({scene}), {SIZE}×{SIZE}, {MAX_DEPTH} segments, \
+         {threads} threads, each run its own process (median of {} runs; peak = the process's maximum resident memory):",
+        binary.display(),
+        o.repeats
+    );
+    println!(
+        "  {:<5} {:>11} {:>9}   {:<26} {:>11} {:>9} {:>7}",
+        "alg", "M samples/s", "peak MiB", "bidirlab", "M samples/s", "peak MiB", "ratio"
+    );
+    // Russian roulette from the first bounce, as SmallVCM's (which survives with the surface's
+    // reflectance: ours with β's, the same on these Lambertian walls); bdpt without its
+    // per-strategy layers, which SmallVCM does not make.
+    let pairs: [(&str, &str, &[&str]); 7] = [
+        ("pt", "mis", &["rr_depth=1"]),
+        ("lt", "light", &["rr_depth=1"]),
+        ("bpt", "bdpt", &["rr_depth=1", "strategy_depth=0"]),
+        ("bpt", "vcm", &["rr_depth=1", "mode=bpt"]),
+        ("vcm", "vcm", &["rr_depth=1", "mode=vcm"]),
+        ("bpm", "vcm", &["rr_depth=1", "mode=bpm"]),
+        ("ppm", "vcm", &["rr_depth=1", "mode=ppm"]),
+    ];
+    let pixels = (SIZE * SIZE) as f64;
+    for (alg, ours, params) in pairs {
+        // SmallVCM: a one-iteration probe sizes the timed runs to about `seconds` each.
+        let svcm = |iterations: u64| -> Result<(f64, f64), String> {
+            let run = run_measured(
+                Command::new(binary)
+                    .env("OMP_NUM_THREADS", threads.to_string())
+                    .args([
+                        "-s",
+                        "4",
+                        "-a",
+                        alg,
+                        "-r",
+                        &SIZE.to_string(),
+                        "-l",
+                        &MAX_DEPTH.to_string(),
+                    ])
+                    .args([
+                        "-n",
+                        &threads.to_string(),
+                        "-i",
+                        &iterations.to_string(),
+                        "-o",
+                    ])
+                    .arg(out.with_extension("pfm")),
+            )?;
+            let wall = run
+                .stdout
+                .split("[wall ")
+                .nth(1)
+                .and_then(|t| t.split(' ').next())
+                .and_then(|t| t.parse::<f64>().ok())
+                .ok_or_else(|| format!("SmallVCM printed no wall time: {}", run.stdout))?;
+            Ok((iterations as f64 * pixels / wall, run.peak_mib))
+        };
+        let (probe, _) = svcm(1)?;
+        let iterations = ((o.seconds * probe / pixels).round() as u64).max(1);
+        let mut theirs = Vec::new();
+        let mut their_peak = Vec::new();
+        for _ in 0..o.repeats.max(1) {
+            let (r, m) = svcm(iterations)?;
+            theirs.push(r);
+            their_peak.push(m);
+        }
+        let (mut mine, mut my_peak) = (Vec::new(), Vec::new());
+        for seed in 0..o.repeats.max(1) {
+            let mut c = Command::new(&me);
+            c.args([
+                "render",
+                scene,
+                "-i",
+                ours,
+                "--width",
+                &SIZE.to_string(),
+                "--height",
+                &SIZE.to_string(),
+            ])
+            .args([
+                "--max-depth",
+                &MAX_DEPTH.to_string(),
+                "--threads",
+                &threads.to_string(),
+            ])
+            .args([
+                "--seed",
+                &seed.to_string(),
+                "--time",
+                &o.seconds.to_string(),
+                "--quiet",
+                "-o",
+            ])
+            .arg(out.with_extension("exr"));
+            for p in params {
+                c.args(["-p", p]);
+            }
+            let run = run_measured(&mut c)?;
+            let rate = run
+                .stdout
+                .split(" M samples/s")
+                .next()
+                .and_then(|t| t.rsplit(' ').next())
+                .and_then(|t| t.parse::<f64>().ok())
+                .ok_or_else(|| format!("no samples/s in: {}", run.stdout))?;
+            mine.push(rate * 1e6);
+            my_peak.push(run.peak_mib);
+        }
+        let (theirs, mine) = (median(theirs), median(mine));
+        let label = if params.is_empty() {
+            ours.to_string()
+        } else {
+            format!("{ours} {}", params.join(" "))
+        };
+        println!(
+            "  {:<5} {:>11.3} {:>9.0}   {:<26} {:>11.3} {:>9.0} {:>6.2}×",
+            alg,
+            theirs * 1e-6,
+            median(their_peak),
+            label,
+            mine * 1e-6,
+            median(my_peak),
+            mine / theirs.max(1e-9)
+        );
+    }
+    let _ = std::fs::remove_file(out.with_extension("pfm"));
+    let _ = std::fs::remove_file(out.with_extension("exr"));
     Ok(())
 }

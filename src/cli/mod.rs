@@ -114,9 +114,22 @@ enum Command {
         /// Sampler for the integrator runs (default: each integrator's)
         #[arg(long)]
         sampler: Option<String>,
-        /// Also time Mitsuba 3 on the same scene (needs `pip install mitsuba numpy`)
+        /// Also time Mitsuba 3 (`path` and `ptracer`) on the same scenes (needs `pip install mitsuba numpy`)
         #[arg(long)]
         mitsuba: bool,
+        /// Scenes for the integrator table (built-in names or files; repeatable; default cornell-box)
+        #[arg(long = "scene", value_name = "SCENE")]
+        scenes: Vec<String>,
+        /// Integrators for the table (repeatable; default: every registered one)
+        #[arg(long = "integrator", short = 'i', value_name = "NAME")]
+        integrators: Vec<String>,
+        /// A SmallVCM binary you built (see bench/smallvcm/README.md): its algorithms against
+        /// ours on its Cornell box, as separate processes, side by side
+        #[arg(long, value_name = "PATH")]
+        smallvcm: Option<std::path::PathBuf>,
+        /// Render threads (default: one per core)
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
     },
     /// Print what a scene contains, what was ignored; or list integrators and their parameters
     Info {
@@ -229,12 +242,20 @@ pub fn run() -> i32 {
             grid,
             sampler,
             mitsuba,
+            scenes,
+            integrators,
+            smallvcm,
+            threads,
         }) => bench::bench(&bench::BenchOptions {
             seconds,
             repeats,
             grid,
             mitsuba,
             sampler,
+            scenes,
+            integrators,
+            smallvcm,
+            threads,
         }),
         Some(Command::Info { scene, integrators }) => commands::info(scene.as_deref(), integrators),
         Some(Command::Converge(args)) => converge::converge(&args),
