@@ -21,6 +21,7 @@ pub mod hash_grid;
 pub mod image_io;
 pub mod integrators;
 pub mod interaction;
+pub mod kd_tree;
 pub mod light;
 pub mod math;
 pub mod metrics;

@@ -113,6 +113,8 @@ pub struct SubPath {
     pub eta_scale: f32,
     /// The throughput roulette compares against (β when the sub-path started).
     pub beta_start: f32,
+    /// f·cos/pdf of the last bounce.
+    pub last_weight: Color,
     pub d_vcm: f32,
     pub d_vc: f32,
     pub d_vm: f32,
@@ -160,7 +162,19 @@ pub struct WalkSettings {
     pub max_depth: u32,
     /// Sub-path length from which Russian roulette may end the walk.
     pub rr_depth: u32,
+    pub roulette: Roulette,
     pub mis: MisConstants,
+}
+
+/// How Russian roulette judges a sub-path.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Roulette {
+    /// On its throughput (the path tracer's rule): survive with min(β·η²/β_start, 0.95).
+    Throughput,
+    /// On the surface's reflectance along the bounce just taken (photon tracing, Jensen 2001
+    /// §5.2: absorbed or scattered): survive with min(max(f·cos/pdf), 1), so that a photon's
+    /// power stays what it was emitted with.
+    Reflectance,
 }
 
 /// The camera as the light-path methods see it: its pinhole and the image's unit-pixel plane.
@@ -203,6 +217,7 @@ pub fn start_light_subpath(es: &EmissionSample, mis: &MisConstants) -> SubPath {
         specular: true,
         eta_scale: 1.0,
         beta_start: es.beta.max_element(),
+        last_weight: Color::ONE,
         d_vcm,
         d_vc,
         d_vm: d_vc * mis.vc_factor,
@@ -225,6 +240,7 @@ pub fn start_camera_subpath(view: &CameraView, dir: Vec3, mis: &MisConstants) ->
         specular: true,
         eta_scale: 1.0,
         beta_start: 1.0,
+        last_weight: Color::ONE,
         d_vcm: mis.mis(mis.light_paths / pdf),
         d_vc: 0.0,
         d_vm: 0.0,
@@ -277,6 +293,7 @@ impl SubPath {
             self.d_vcm = mis.mis(1.0 / s.pdf);
         }
         self.beta *= s.weight;
+        self.last_weight = s.weight;
         self.eta_scale *= s.eta * s.eta;
         self.origin = si.spawn_origin(s.wi);
         self.dir = s.wi;
@@ -285,12 +302,17 @@ impl SubPath {
         true
     }
 
-    /// Russian roulette (pbrt-v4 §13.1.5) once the sub-path is `rr_depth` long: survive with
-    /// probability min(β·η²/β_start, 0.95), reweighted. False ends the sub-path.
+    /// Russian roulette (pbrt-v4 §13.1.5) once the sub-path is `rr_depth` long, by `rule`,
+    /// reweighted. False ends the sub-path.
     #[inline(always)]
-    pub fn roulette(&mut self, rr_depth: u32, u: f32) -> bool {
+    pub fn roulette(&mut self, rule: Roulette, rr_depth: u32, u: f32) -> bool {
         if self.length > rr_depth {
-            let survive = (self.beta.max_element() * self.eta_scale / self.beta_start).min(0.95);
+            let survive = match rule {
+                Roulette::Throughput => {
+                    (self.beta.max_element() * self.eta_scale / self.beta_start).min(0.95)
+                }
+                Roulette::Reflectance => self.last_weight.max_element().min(1.0),
+            };
             if !(u < survive) {
                 return false;
             }
@@ -380,7 +402,7 @@ fn light_subpath(
         ) {
             break;
         }
-        if !path.roulette(walk.rr_depth, u_choices.y) {
+        if !path.roulette(walk.roulette, walk.rr_depth, u_choices.y) {
             break;
         }
     }
@@ -736,8 +758,66 @@ fn camera_walk(
         ) {
             break;
         }
-        if !path.roulette(walk.rr_depth, u_choices.y) {
+        if !path.roulette(walk.roulette, walk.rr_depth, u_choices.y) {
             break;
         }
+    }
+}
+
+/// Where a camera path that follows specular bounces first meets a non-specular surface (the
+/// gather point of instant radiosity and photon mapping).
+#[derive(Clone, Copy, Debug)]
+pub struct GatherPoint {
+    pub si: SurfaceInteraction,
+    /// Towards the camera side.
+    pub wo: Vec3,
+    /// Throughput of the specular chain from the camera.
+    pub beta: Color,
+    /// Segments from the camera.
+    pub length: u32,
+}
+
+/// Traces the camera ray (`origin`, `dir`) through mirrors and glass to the first
+/// non-specular surface, adding to `emission` the light it sees on the way (emitters seen
+/// directly or through the specular chain: no other strategy of these methods can find it).
+/// None when the path leaves the scene, is absorbed, or reaches `max_depth` first.
+#[inline(always)]
+pub fn first_diffuse_vertex(
+    tracer: &mut Tracer,
+    sampler: &mut Sampler,
+    origin: Vec3,
+    dir: Vec3,
+    max_depth: u32,
+    emission: &mut Color,
+) -> Option<GatherPoint> {
+    let scene = tracer.scene;
+    let (mut origin, mut dir, mut skip) = (origin, dir, NO_TRIANGLE);
+    let mut beta = Color::ONE;
+    let mut length = 1;
+    loop {
+        let hit = tracer.intersect(origin, dir, skip)?;
+        let si = SurfaceInteraction::from_hit(scene, &hit);
+        let wo = -dir;
+        if scene.triangle_light[hit.triangle as usize] != u32::MAX && wo.dot(si.ng) > 0.0 {
+            *emission += beta * scene.emission(hit.triangle, si.uv);
+        }
+        if !si.bsdf.is_delta() {
+            return Some(GatherPoint {
+                si,
+                wo,
+                beta,
+                length,
+            });
+        }
+        if length >= max_depth {
+            return None;
+        }
+        let [u_choices, u_dir]: [Vec2; 2] = sampler.next_2d_array();
+        let s = si.sample(wo, u_choices.x, u_dir, TransportMode::Radiance)?;
+        beta *= s.weight;
+        origin = si.spawn_origin(s.wi);
+        dir = s.wi;
+        skip = hit.triangle;
+        length += 1;
     }
 }

@@ -39,6 +39,12 @@ fn plan(
             5e-3,
         ),
         "vcm" => (512, vec![], 1.6e-3),
+        // Photon mapping as the merging modes above, every kernel.
+        "photon" => (
+            128,
+            vec![("radius", "0.03"), ("alpha", "1"), ("photons", "16384")],
+            5e-3,
+        ),
         _ if max_depth <= 5 => (128, vec![], 2e-4),
         _ => (128, vec![], 2.6e-3),
     }
@@ -49,6 +55,7 @@ fn plan(
 /// into Russian roulette), `vcm`'s modes with one sampler, and its merging modes (the slowest,
 /// with many light sub-paths per pass) on the emissive furnace and at depth 64.
 fn light_path_depths(furnace: Furnace, merging: bool) -> &'static [u32] {
+    // (Photon mapping counts as merging.)
     match (furnace, merging) {
         (Furnace::PointLight, false) => &[2, 64],
         (Furnace::PointLight, true) => &[64],
@@ -66,7 +73,8 @@ fn check(furnace: Furnace, max_depth: u32) {
     let depth = max_depth.to_string();
     for sampler in ["independent", "sobol"] {
         let checked = |name: &str, params: &[(&str, &str)]| {
-            light_path_depths(furnace, merges(name, params)).contains(&max_depth)
+            let merging = merges(name, params) || name == "photon";
+            light_path_depths(furnace, merging).contains(&max_depth)
                 && (name != "vcm" || sampler == "sobol")
         };
         let light_paths = light_path_depths(furnace, false).contains(&max_depth)
@@ -89,6 +97,7 @@ fn check(furnace: Furnace, max_depth: u32) {
         for (name, params) in all_configurations().into_iter().chain(
             light_path_configurations()
                 .into_iter()
+                .chain(photon_configurations())
                 .filter(|(n, p)| checked(n, p)),
         ) {
             let (spp, extra, relative_se_bound) = plan(name, &params, max_depth);
@@ -114,10 +123,11 @@ fn check(furnace: Furnace, max_depth: u32) {
                 // merges' density estimate across facets.
                 let (exact, tol) = match (
                     &polyhedron,
-                    light_path_configurations().contains(&(name, params.clone())),
+                    light_path_configurations().contains(&(name, params.clone()))
+                        || name == "photon",
                 ) {
                     (Some((m, se_m)), true) => {
-                        let allowance = if merges(name, &params) {
+                        let allowance = if merges(name, &params) || name == "photon" {
                             bias * expected
                         } else {
                             0.0

@@ -153,6 +153,11 @@ impl Accel {
         t_max: f32,
         skip: [u32; 2],
     ) -> Option<Hit> {
+        // −0.0 components become +0.0 (x + 0 is x for every other x): the box tests take a
+        // component's sign from `< 0.0` for the near plane but obvhs's `safe_inverse` gives −0.0
+        // the reciprocal −1/ε, so an axis-aligned ray such as a directional light's straight
+        // down, (−0, −1, −0), had its near and far planes swapped and missed everything.
+        let dir = dir + Vec3::ZERO;
         #[cfg(target_arch = "x86_64")]
         if crate::simd::has_avx2_fma() {
             // SAFETY: the processor has AVX2 and FMA (checked just above).
@@ -190,6 +195,7 @@ impl Accel {
         t_max: f32,
         skip: [u32; 2],
     ) -> Option<Hit> {
+        let dir = dir + Vec3::ZERO; // −0.0 to +0.0, as in `query`
         let blocks = PortableBlocks { origin, dir, skip };
         self.query_with::<ANY>(dir, t_max, &CompressedNodes::new(origin, dir), &blocks)
     }
@@ -464,6 +470,41 @@ mod tests {
                 }
             }
             assert!(hits > 1000 && blocked > 1000, "{hits} {blocked}");
+        }
+    }
+
+    /// Axis-aligned rays hit whatever the sign of their zero components (a directional light
+    /// straight down emits along (−0, −1, −0)): every combination of ±0.
+    #[test]
+    fn axis_aligned_rays_with_negative_zeros_hit() {
+        let floor = vec![
+            tri([
+                Vec3::new(-1.0, 0.0, -1.0),
+                Vec3::new(-1.0, 0.0, 1.0),
+                Vec3::new(1.0, 0.0, 1.0),
+            ]),
+            tri([
+                Vec3::new(-1.0, 0.0, -1.0),
+                Vec3::new(1.0, 0.0, 1.0),
+                Vec3::new(1.0, 0.0, -1.0),
+            ]),
+        ];
+        let accel = Accel::build(&floor);
+        let o = Vec3::new(-0.4, 1.4, -0.4);
+        for (x, z) in [(0.0f32, 0.0f32), (-0.0, -0.0), (0.0, -0.0), (-0.0, 0.0)] {
+            let d = Vec3::new(x, -1.0, z);
+            let h = accel.intersect(o, d, f32::INFINITY, NO_TRIANGLE);
+            assert!(h.is_some_and(|h| (h.t - 1.4).abs() < 1e-5), "{d:?}");
+            assert!(
+                accel.occluded(o, d, 10.0, NO_TRIANGLE, NO_TRIANGLE),
+                "{d:?}"
+            );
+            assert!(
+                accel
+                    .query_portable::<false>(o, d, f32::INFINITY, [NO_TRIANGLE; 2])
+                    .is_some(),
+                "{d:?}"
+            );
         }
     }
 

@@ -24,7 +24,7 @@ use super::{CameraPhase, Integrator, IntegratorInfo};
 use crate::pass::{CameraSample, LightPaths, LightPhase};
 use crate::path_vertex::{
     camera_strategies, connect_to_camera, trace_light_subpath, CameraView, Contribution,
-    LightVertex, MisConstants, Strategy, WalkSettings,
+    LightVertex, MisConstants, Roulette, Strategy, WalkSettings,
 };
 use crate::sampler::Sampler;
 use crate::tracer::Tracer;
@@ -165,6 +165,7 @@ impl Bdpt {
             view,
             max_depth: self.max_depth,
             rr_depth: self.rr_depth,
+            roulette: Roulette::Throughput,
             mis: MisConstants::new(self.power, light_paths, true, false, 0.0),
         }
     }

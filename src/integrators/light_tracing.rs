@@ -14,7 +14,9 @@ use super::{CameraPhase, Integrator, IntegratorInfo};
 use crate::accel::NO_TRIANGLE;
 use crate::interaction::SurfaceInteraction;
 use crate::pass::{CameraSample, LightPhase};
-use crate::path_vertex::{connect_to_camera, trace_light_subpath, MisConstants, WalkSettings};
+use crate::path_vertex::{
+    connect_to_camera, trace_light_subpath, MisConstants, Roulette, WalkSettings,
+};
 use crate::sampler::Sampler;
 use crate::tracer::Tracer;
 use crate::Color;
@@ -48,6 +50,7 @@ impl Integrator for LightTracer {
             view: phase.view,
             max_depth: self.max_depth,
             rr_depth: self.rr_depth,
+            roulette: Roulette::Throughput,
             mis: MisConstants::new(1, count, false, false, 0.0),
         };
         phase.trace::<()>(count, |ctx, _| {

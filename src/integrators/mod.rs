@@ -10,7 +10,9 @@ pub mod bdpt;
 pub mod light_tracing;
 pub mod params;
 pub mod path;
+pub mod photon;
 pub mod vcm;
+pub mod vpl;
 
 use crate::pass::{CameraSample, LightPhase};
 use crate::sampler::Sampler;
@@ -71,6 +73,8 @@ pub fn registry() -> &'static [IntegratorInfo] {
         all.push(light_tracing::INFO);
         all.push(bdpt::INFO);
         all.push(vcm::INFO);
+        all.push(vpl::INFO);
+        all.push(photon::INFO);
         all
     })
 }

@@ -100,7 +100,7 @@ impl PathTracer {
     /// The weight of the strategy with density `pdf_this` against the other's `pdf_other`;
     /// `this_is_bsdf` says which side of a fixed weight it takes.
     #[inline]
-    fn mis_weight(h: Heuristic, pdf_this: f32, pdf_other: f32, this_is_bsdf: bool) -> f32 {
+    pub fn mis_weight(h: Heuristic, pdf_this: f32, pdf_other: f32, this_is_bsdf: bool) -> f32 {
         if pdf_other <= 0.0 {
             return 1.0; // only this strategy can make the path
         }
@@ -298,6 +298,56 @@ impl PathTracer {
             }
         }
     }
+}
+
+/// Direct light at the non-specular vertex `si` (reached from `wo` with throughput `beta`)
+/// by `mis`'s two strategies under the balance heuristic: one light sample (`u_select`,
+/// `u_light`) and one BSDF sample (`u_lobe`, `u_dir`) whose ray may land on an emitter. The
+/// gather-point methods (`vpl`, `photon`) take their direct light this way.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub fn direct_lighting(
+    tracer: &mut Tracer,
+    si: &SurfaceInteraction,
+    wo: Vec3,
+    beta: Color,
+    u_select: glam::Vec2,
+    u_light: glam::Vec2,
+    u_lobe: f32,
+    u_dir: glam::Vec2,
+) -> Color {
+    let scene = tracer.scene;
+    let mut l = Color::ZERO;
+    if let Some(ls) = sample_li(scene, si.p, u_select, u_light) {
+        let (f, pdf_bsdf) = si.eval_cos_and_pdf(wo, ls.wi, TransportMode::Radiance);
+        if f.max_element() > 0.0 && ls.li.max_element() > 0.0 && ls.pdf > 0.0 {
+            let from = si.spawn_origin(ls.wi);
+            if !tracer.occluded(from, ls.point, si.triangle, ls.triangle) {
+                let w = if ls.delta {
+                    1.0
+                } else {
+                    PathTracer::mis_weight(Heuristic::Balance, ls.pdf, pdf_bsdf, false)
+                };
+                l += w * beta * f * ls.li / ls.pdf;
+            }
+        }
+    }
+    if let Some(s) = si.sample(wo, u_lobe, u_dir, TransportMode::Radiance) {
+        if let Some(hit) = tracer.intersect(si.spawn_origin(s.wi), s.wi, si.triangle) {
+            let ng = scene.geometric_normals[hit.triangle as usize];
+            if scene.triangle_light[hit.triangle as usize] != u32::MAX && ng.dot(s.wi) < 0.0 {
+                let q = SurfaceInteraction::from_hit(scene, &hit);
+                let w = if s.delta {
+                    1.0 // a light sample cannot make this path
+                } else {
+                    let pdf_light = pdf_li(scene, si.p, hit.triangle, q.p);
+                    PathTracer::mis_weight(Heuristic::Balance, s.pdf, pdf_light, true)
+                };
+                l += w * beta * s.weight * scene.emission(hit.triangle, q.uv);
+            }
+        }
+    }
+    l
 }
 
 /// The balance (β = 1) or power (β = 2) heuristic weight p^β / (p^β + q^β) written as

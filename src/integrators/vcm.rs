@@ -24,7 +24,7 @@ use crate::hash_grid::HashGrid;
 use crate::pass::{CameraSample, LightPaths, LightPhase};
 use crate::path_vertex::{
     camera_strategies, connect_to_camera, trace_light_subpath, LightVertex, Merging, MisConstants,
-    Strategy, WalkSettings,
+    Roulette, Strategy, WalkSettings,
 };
 use crate::sampler::Sampler;
 use crate::tracer::Tracer;
@@ -175,6 +175,7 @@ impl Integrator for Vcm {
             view: phase.view,
             max_depth: self.max_depth,
             rr_depth: self.rr_depth,
+            roulette: Roulette::Throughput,
             mis: MisConstants::new(self.power, count, connect, merge, radius),
         };
         let light_paths = phase.trace(count, |ctx, store| {

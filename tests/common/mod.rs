@@ -221,6 +221,15 @@ pub fn light_path_configurations() -> Vec<(&'static str, Vec<(&'static str, &'st
     ]
 }
 
+/// Photon mapping with each density-estimation kernel.
+pub fn photon_configurations() -> Vec<(&'static str, Vec<(&'static str, &'static str)>)> {
+    vec![
+        ("photon", vec![("kernel", "disc")]),
+        ("photon", vec![("kernel", "cone")]),
+        ("photon", vec![("kernel", "gaussian")]),
+    ]
+}
+
 /// True for the configurations that merge (density estimation: consistent, biased at a fixed
 /// radius).
 pub fn merges(name: &str, params: &[(&str, &str)]) -> bool {
