@@ -37,6 +37,44 @@ pub struct ScatterSample {
     pub eta: f32,
 }
 
+/// The shading normal a normal texture gives at a hit (glTF 2.0 §3.9.3): the texel, read as
+/// (2·rgb − 1) with x and y times `scale`, in the tangent frame (t, w · (n × t), n) of the
+/// interpolated normal `n` and tangent t (made orthogonal to n). Where there is no frame or
+/// the mapped normal would cross the true surface (its side of `ng` differs from n's), `n` is
+/// kept: a shading normal must never turn the surface around (Veach §5.3's guard handles what
+/// remains between the two normals).
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+fn normal_mapped(
+    scene: &Scene,
+    hit: &Hit,
+    b: [f32; 3],
+    n: Vec3,
+    ng: Vec3,
+    texture: &crate::scene::TextureRef,
+    scale: f32,
+    uv: Vec2,
+) -> Vec3 {
+    let Some(frame) = scene.tangents.get(hit.triangle as usize) else {
+        return n;
+    };
+    let t = (frame[0].truncate() * b[0] + frame[1].truncate() * b[1] + frame[2].truncate() * b[2])
+        .normalize_or_zero();
+    let t = (t - n * n.dot(t)).normalize_or_zero();
+    if t == Vec3::ZERO || n == Vec3::ZERO {
+        return n;
+    }
+    let bitangent = n.cross(t) * frame[0].w;
+    let texel = texture.color(uv, &scene.textures) * 2.0 - Vec3::ONE;
+    let mapped =
+        (t * (texel.x * scale) + bitangent * (texel.y * scale) + n * texel.z).normalize_or_zero();
+    if mapped.dot(ng) * n.dot(ng) > 0.0 {
+        mapped
+    } else {
+        n
+    }
+}
+
 impl SurfaceInteraction {
     #[inline(always)]
     pub fn from_hit(scene: &Scene, hit: &Hit) -> Self {
@@ -49,13 +87,25 @@ impl SurfaceInteraction {
         } else {
             (tri.n[0] * b0 + tri.n[1] * hit.b1 + tri.n[2] * hit.b2).normalize_or_zero()
         };
+        let uv = tri.uv[0] * b0 + tri.uv[1] * hit.b1 + tri.uv[2] * hit.b2;
+        let material = &scene.materials[tri.material as usize];
+        if let Some((texture, scale)) = &material.normal_texture {
+            ns = normal_mapped(
+                scene,
+                hit,
+                [b0, hit.b1, hit.b2],
+                ns,
+                ng,
+                texture,
+                *scale,
+                uv,
+            );
+        }
         if ns == Vec3::ZERO || !ns.is_finite() {
             ns = ng;
         } else if ns.dot(ng) < 0.0 {
             ns = -ns;
         }
-        let uv = tri.uv[0] * b0 + tri.uv[1] * hit.b1 + tri.uv[2] * hit.b2;
-        let material = &scene.materials[tri.material as usize];
         SurfaceInteraction {
             p,
             ng,

@@ -1,6 +1,8 @@
 //! The scene's ray queries as integrators make them: counted per thread (for statistics) and,
 //! for the benchmark's replay, optionally recorded. Integrators call these, never the
-//! acceleration structure directly.
+//! acceleration structure directly: here every ray, camera, light or shadow, passes through
+//! the holes of alpha-tested materials (`Scene::meets`), and a scene without them takes the
+//! plain queries.
 
 use crate::accel::Hit;
 use crate::scene::Scene;
@@ -58,7 +60,16 @@ impl<'a> Tracer<'a> {
                 shadow: false,
             });
         }
-        self.scene.accel.intersect(origin, dir, f32::INFINITY, skip)
+        let scene = self.scene;
+        if scene.alpha_tested {
+            let key = crate::scene::ray_key(origin, dir);
+            let meets = |tri, b1, b2| scene.meets(tri, b1, b2, key);
+            scene
+                .accel
+                .intersect_where(origin, dir, f32::INFINITY, skip, &meets)
+        } else {
+            scene.accel.intersect(origin, dir, f32::INFINITY, skip)
+        }
     }
 
     /// True if the segment from `from` to `to` is blocked; the two triangles are skipped.
@@ -80,8 +91,15 @@ impl<'a> Tracer<'a> {
                 shadow: true,
             });
         }
-        self.scene
-            .accel
-            .occluded(from, dir, t_max, skip_from, skip_to)
+        let scene = self.scene;
+        if scene.alpha_tested {
+            let key = crate::scene::ray_key(from, dir);
+            let meets = |tri, b1, b2| scene.meets(tri, b1, b2, key);
+            scene
+                .accel
+                .occluded_where(from, dir, t_max, [skip_from, skip_to], &meets)
+        } else {
+            scene.accel.occluded(from, dir, t_max, skip_from, skip_to)
+        }
     }
 }

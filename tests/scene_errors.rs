@@ -178,7 +178,8 @@ fn negative_emission_and_bad_camera() {
     expect_error(&p, &["yfov"]);
 }
 
-/// What a scene uses but the renderer does not model is named, not silently dropped.
+/// What a scene uses but the renderer does not model is named, not silently dropped; how it
+/// reads what it models in its own way (BLEND as stochastic coverage) is said in the notes.
 #[test]
 fn ignored_features_are_listed() {
     let mut v = cornell_json();
@@ -187,10 +188,13 @@ fn ignored_features_are_listed() {
     let p = write_json("ignored.gltf", &v);
     let s = load(&p).unwrap();
     let all = s.ignored.join("\n");
+    assert!(all.contains("KHR_materials_clearcoat"), "{all}");
+    let notes = s.notes.join("\n");
     assert!(
-        all.contains("KHR_materials_clearcoat") && all.contains("alpha mode"),
-        "{all}"
+        notes.contains("alpha mode BLEND") && notes.contains("stochastic coverage"),
+        "{notes}"
     );
+    assert!(s.alpha_tested);
 }
 
 /// A scene without a camera is framed from +Z, and says so.

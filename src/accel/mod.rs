@@ -133,18 +133,47 @@ impl Accel {
     /// The closest hit along `origin + t·dir`, t in (0, t_max), ignoring triangle `skip`.
     #[inline]
     pub fn intersect(&self, origin: Vec3, dir: Vec3, t_max: f32, skip: u32) -> Option<Hit> {
-        self.query::<false>(origin, dir, t_max, [skip, NO_TRIANGLE])
+        self.query::<false>(origin, dir, t_max, [skip, NO_TRIANGLE], &every_hit)
     }
 
     /// True when something blocks `origin + t·dir` for t in (0, t_max), ignoring the triangles
     /// the segment starts and ends on.
     #[inline]
     pub fn occluded(&self, origin: Vec3, dir: Vec3, t_max: f32, skip_a: u32, skip_b: u32) -> bool {
-        self.query::<true>(origin, dir, t_max, [skip_a, skip_b])
+        self.query::<true>(origin, dir, t_max, [skip_a, skip_b], &every_hit)
             .is_some()
     }
 
-    /// The nearest hit (or with `ANY`, the first found) ignoring the triangles in `skip`.
+    /// [`Accel::intersect`] counting only the hits that `meets(triangle, b1, b2)` accepts: the
+    /// others are holes the ray passes through (alpha-masked materials).
+    #[inline]
+    pub fn intersect_where(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        t_max: f32,
+        skip: u32,
+        meets: &impl Fn(u32, f32, f32) -> bool,
+    ) -> Option<Hit> {
+        self.query::<false>(origin, dir, t_max, [skip, NO_TRIANGLE], meets)
+    }
+
+    /// [`Accel::occluded`] counting only the blockers that `meets` accepts.
+    #[inline]
+    pub fn occluded_where(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        t_max: f32,
+        skip: [u32; 2],
+        meets: &impl Fn(u32, f32, f32) -> bool,
+    ) -> bool {
+        self.query::<true>(origin, dir, t_max, skip, meets)
+            .is_some()
+    }
+
+    /// The nearest hit (or with `ANY`, the first found) ignoring the triangles in `skip` and
+    /// the hits `meets` rejects.
     #[inline(always)]
     fn query<const ANY: bool>(
         &self,
@@ -152,13 +181,14 @@ impl Accel {
         dir: Vec3,
         t_max: f32,
         skip: [u32; 2],
+        meets: &impl Fn(u32, f32, f32) -> bool,
     ) -> Option<Hit> {
         #[cfg(target_arch = "x86_64")]
         if crate::simd::has_avx2_fma() {
             // SAFETY: the processor has AVX2 and FMA (checked just above).
-            return unsafe { self.query_avx2::<ANY>(origin, dir, t_max, skip) };
+            return unsafe { self.query_avx2::<ANY>(origin, dir, t_max, skip, meets) };
         }
-        self.query_portable::<ANY>(origin, dir, t_max, skip)
+        self.query_portable::<ANY>(origin, dir, t_max, skip, meets)
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -169,15 +199,17 @@ impl Accel {
         dir: Vec3,
         t_max: f32,
         skip: [u32; 2],
+        meets: &impl Fn(u32, f32, f32) -> bool,
     ) -> Option<Hit> {
         // SAFETY: this function runs only where the processor has AVX2 and FMA.
         let blocks = unsafe { triangles::x86::Avx2Blocks::new(origin, dir, skip) };
         if self.wide.is_empty() {
-            self.query_with::<ANY>(dir, t_max, &CompressedNodes::new(origin, dir), &blocks)
+            let nodes = CompressedNodes::new(origin, dir);
+            self.query_with::<ANY>(dir, t_max, &nodes, &blocks, meets)
         } else {
             // SAFETY: as above.
             let nodes = unsafe { wide_node::DecodedNodes::new(&self.wide, origin, dir) };
-            self.query_with::<ANY>(dir, t_max, &nodes, &blocks)
+            self.query_with::<ANY>(dir, t_max, &nodes, &blocks, meets)
         }
     }
 
@@ -189,12 +221,16 @@ impl Accel {
         dir: Vec3,
         t_max: f32,
         skip: [u32; 2],
+        meets: &impl Fn(u32, f32, f32) -> bool,
     ) -> Option<Hit> {
         let blocks = PortableBlocks { origin, dir, skip };
-        self.query_with::<ANY>(dir, t_max, &CompressedNodes::new(origin, dir), &blocks)
+        let nodes = CompressedNodes::new(origin, dir);
+        self.query_with::<ANY>(dir, t_max, &nodes, &blocks, meets)
     }
 
-    /// The traversal with a node test and a triangle-block test.
+    /// The traversal with a node test and a triangle-block test. A block's nearest hit that
+    /// `meets` rejects is taken out of the block's lanes and the block tested again, so the
+    /// next nearest counts; with [`every_hit`] that loop folds away (one test per block).
     #[inline(always)]
     fn query_with<const ANY: bool>(
         &self,
@@ -202,6 +238,7 @@ impl Accel {
         t_max: f32,
         nodes: &impl NodeTest,
         blocks: &impl BlockTest,
+        meets: &impl Fn(u32, f32, f32) -> bool,
     ) -> Option<Hit> {
         let oct = octant_inv4(dir);
         let mut t = t_max;
@@ -212,18 +249,24 @@ impl Accel {
             &mut t,
             |index, node, t| nodes.hit_mask(index, node, t, oct),
             |index, _, mask, t| {
-                for (block, lanes) in self.node_blocks(index, mask) {
-                    if let Some(h) = blocks.nearest::<ANY>(block, lanes, *t) {
+                for (block, mut lanes) in self.node_blocks(index, mask) {
+                    while let Some(h) = blocks.nearest::<ANY>(block, lanes, *t) {
+                        let triangle = block.id[h.lane];
+                        if !meets(triangle, h.b1, h.b2) {
+                            lanes &= !(1 << h.lane);
+                            continue;
+                        }
                         *t = h.t;
                         best = Some(Hit {
                             t: h.t,
-                            triangle: block.id[h.lane],
+                            triangle,
                             b1: h.b1,
                             b2: h.b2,
                         });
                         if ANY {
                             return true;
                         }
+                        break;
                     }
                 }
                 false
@@ -246,6 +289,12 @@ impl Accel {
             (lanes != 0).then(|| (&self.blocks[first + k], lanes))
         })
     }
+}
+
+/// The test that accepts every hit: the queries of scenes without alpha-tested materials.
+#[inline(always)]
+fn every_hit(_: u32, _: f32, _: f32) -> bool {
+    true
 }
 
 /// A node test: the CWBVH hit mask of node `index` (obvhs's encoding: internal children in
@@ -449,14 +498,15 @@ mod tests {
                 if r.shadow {
                     let a = accel.occluded(o, d, r.t_max, NO_TRIANGLE, NO_TRIANGLE);
                     let b = accel
-                        .query_portable::<true>(o, d, r.t_max, [NO_TRIANGLE; 2])
+                        .query_portable::<true>(o, d, r.t_max, [NO_TRIANGLE; 2], &every_hit)
                         .is_some();
                     assert_eq!(a, b);
                     assert_eq!(a, brute_force(o, d, r.t_max).is_some());
                     blocked += a as u32;
                 } else {
                     let a = accel.intersect(o, d, r.t_max, NO_TRIANGLE);
-                    let b = accel.query_portable::<false>(o, d, r.t_max, [NO_TRIANGLE; 2]);
+                    let b =
+                        accel.query_portable::<false>(o, d, r.t_max, [NO_TRIANGLE; 2], &every_hit);
                     let key = |h: Option<Hit>| h.map(|h| (h.triangle, h.t, h.b1, h.b2));
                     assert_eq!(key(a), key(b));
                     assert_eq!(a.map(|h| h.t), brute_force(o, d, r.t_max));

@@ -1,5 +1,7 @@
 //! Scenes shipped inside the binary, addressable by name wherever a scene path is accepted.
-//! Their sources live in `assets/` (copied from the shared reference set; see assets/README.md).
+//! Their sources live in `assets/` (what each is, where it comes from and how it is made:
+//! assets/README.md). Each file states its purpose in one sentence, its top-level
+//! `extras.purpose`; the table's `description` is that sentence (a test holds them equal).
 
 use super::{load_from_slice_with, load_with, LoadOptions, Scene, SceneError};
 use std::path::Path;
@@ -13,14 +15,12 @@ pub struct BuiltinScene {
 pub const BUILTIN_SCENES: &[BuiltinScene] = &[
     BuiltinScene {
         name: "cornell-box",
-        description:
-            "the classic box: Lambertian walls, two boxes, a small one-sided ceiling light",
+        description: "The classic Cornell box, Lambertian walls and two boxes under a small one-sided ceiling light: every path is diffuse and the light is small, so connecting to the light (next event estimation) beats waiting to hit it by a wide margin, and every integrator must converge to the same image.",
         bytes: include_bytes!("../../assets/cornell-box.gltf"),
     },
     BuiltinScene {
         name: "caustic-glass",
-        description:
-            "the box with a glass and a mirror sphere under a smaller, brighter light: caustics",
+        description: "The Cornell box with a glass and a mirror sphere under a smaller, brighter light: the caustics they throw on the floor and walls are found by camera paths only when a BSDF-sampled ray happens to hit the light, by light paths easily, and light tracing cannot see what lies behind the glass or in the mirror.",
         bytes: include_bytes!("../../assets/caustic-glass.gltf"),
     },
     BuiltinScene {
@@ -47,6 +47,14 @@ pub const BUILTIN_SCENES: &[BuiltinScene] = &[
 
 pub const DEFAULT_SCENE: &str = "cornell-box";
 
+/// The purpose of built-in scene `name` (its description), or "" for an unknown name.
+pub fn description(name: &str) -> &'static str {
+    BUILTIN_SCENES
+        .iter()
+        .find(|s| s.name == name)
+        .map_or("", |s| s.description)
+}
+
 pub fn names() -> Vec<&'static str> {
     BUILTIN_SCENES.iter().map(|s| s.name).collect()
 }
@@ -72,4 +80,22 @@ pub fn open_with(name_or_path: &str, options: &LoadOptions) -> Result<Scene, Sce
         });
     }
     load_with(path, options)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every built-in scene loads, and its description is its file's `extras.purpose`: one
+    /// sentence, so the scene list, `info` and the report say what the file says.
+    #[test]
+    fn builtin_scenes_load_and_state_their_purpose() {
+        for s in BUILTIN_SCENES {
+            let scene = open(s.name).unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(scene.purpose.as_deref(), Some(s.description), "{}", s.name);
+            assert!(s.description.ends_with('.'), "{}: one sentence", s.name);
+            assert_eq!(description(s.name), s.description);
+        }
+        assert_eq!(description("no-such-scene"), "");
+    }
 }

@@ -2,21 +2,25 @@
 //! conventions of `SCENES.md`. Every failure becomes a [`SceneError`] naming the file; the
 //! loader never panics on bad input (a panic inside the gltf crate is caught and reported too).
 
-use super::{Material, PunctualLight, SceneBuilder, SceneError, Texture, Triangle, WrapMode};
+use super::{
+    AlphaMode, Material, PunctualLight, SceneBuilder, SceneError, Texture, TextureRef, Triangle,
+    UvTransform, WrapMode,
+};
 use crate::camera::Camera;
 use crate::scene::Scene;
 use crate::Color;
-use glam::{Mat3, Mat4, Vec2, Vec3};
+use glam::{Mat3, Mat4, Vec2, Vec3, Vec4};
 use gltf::mesh::Mode;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
 /// Extensions whose meaning the renderer models.
-const SUPPORTED_EXTENSIONS: [&str; 4] = [
+const SUPPORTED_EXTENSIONS: [&str; 5] = [
     "KHR_materials_emissive_strength",
     "KHR_materials_transmission",
     "KHR_materials_ior",
     "KHR_lights_punctual",
+    "KHR_texture_transform",
 ];
 
 /// Choices a user can make about how a file is read.
@@ -202,12 +206,11 @@ fn import(
     // Materials: glTF's default material takes the last slot.
     let mut textures: Vec<Texture> = Vec::new();
     let mut texture_cache = std::collections::HashMap::new();
-    let mut texture_of = |info: gltf::texture::Info, srgb: bool| -> Result<u32, String> {
-        let key = (info.texture().index(), srgb);
+    let mut texture_of = |t: gltf::texture::Texture, srgb: bool| -> Result<u32, String> {
+        let key = (t.index(), srgb);
         if let Some(&i) = texture_cache.get(&key) {
             return Ok(i);
         }
-        let t = info.texture();
         let image = images
             .get(t.source().index())
             .ok_or_else(|| format!("texture {} points to a missing image", t.index()))?;
@@ -229,6 +232,7 @@ fn import(
         Ok(i)
     };
     let mut tex_coord_of_material = Vec::new();
+    let mut notes = Vec::new();
     for m in document.materials() {
         let pbr = m.pbr_metallic_roughness();
         let bc = pbr.base_color_factor();
@@ -242,7 +246,7 @@ fn import(
                 .map(str::to_string)
                 .unwrap_or_else(|| label.clone()),
             base_color: Color::new(bc[0], bc[1], bc[2]),
-            base_color_texture: None,
+            base_alpha: bc[3].clamp(0.0, 1.0),
             metallic: pbr.metallic_factor().clamp(0.0, 1.0),
             roughness: pbr.roughness_factor().clamp(0.0, 1.0),
             transmission: m
@@ -252,7 +256,7 @@ fn import(
                 .clamp(0.0, 1.0),
             ior: m.ior().unwrap_or(1.5),
             emission: Color::from(m.emissive_factor()) * m.emissive_strength().unwrap_or(1.0),
-            emissive_texture: None,
+            ..Material::lambertian(Color::ONE)
         };
         if !(mat.ior > 0.0 && mat.ior.is_finite()) {
             return Err(format!("{label}: ior {} is not a positive number", mat.ior));
@@ -263,46 +267,127 @@ fn import(
                 mat.emission
             ));
         }
-        let mut tex_coord = 0;
+        // The textures the renderer reads, each with its texCoord set (after any
+        // KHR_texture_transform override) and uv transform. A triangle carries one set of
+        // texture coordinates: the base colour's, else the first texture's.
+        let mut tex_coord: Option<u32> = None;
+        let mut read = |what: &str,
+                        t: gltf::texture::Texture,
+                        set: u32,
+                        transform: Option<TextureTransform>,
+                        srgb: bool|
+         -> Result<Option<TextureRef>, String> {
+            let (set, transform) = match transform {
+                Some(tt) => (
+                    tt.tex_coord.unwrap_or(set),
+                    Some(uv_transform(&tt).map_err(|e| format!("{label}: {what}: {e}"))?),
+                ),
+                None => (set, None),
+            };
+            match tex_coord {
+                Some(used) if used != set => {
+                    ignored.insert(format!(
+                        "{label}: {what} on texCoord set {set} (the material's textures are read with set {used})"
+                    ));
+                    return Ok(None);
+                }
+                _ => tex_coord = Some(set),
+            }
+            Ok(Some(TextureRef {
+                texture: texture_of(t, srgb)?,
+                transform,
+            }))
+        };
         if let Some(info) = pbr.base_color_texture() {
-            tex_coord = info.tex_coord();
-            mat.base_color_texture = Some(texture_of(info, true)?);
+            let tt = info.texture_transform().map(|t| TextureTransform::of(&t));
+            mat.base_color_texture = read(
+                "base colour texture",
+                info.texture(),
+                info.tex_coord(),
+                tt,
+                true,
+            )?;
         }
-        if let Some(info) = m.emissive_texture() {
-            if mat.base_color_texture.is_none() {
-                tex_coord = info.tex_coord();
-            } else if info.tex_coord() != tex_coord {
-                ignored.insert(format!(
-                    "{label}: emissive texture on a second texCoord set (it uses the base colour's)"
+        if let Some(info) = pbr.metallic_roughness_texture() {
+            let tt = info.texture_transform().map(|t| TextureTransform::of(&t));
+            mat.metallic_roughness_texture = read(
+                "metallic-roughness texture",
+                info.texture(),
+                info.tex_coord(),
+                tt,
+                false,
+            )?;
+        }
+        if let Some(n) = m.normal_texture() {
+            // The gltf crate parses the extension only on textureInfo, not on the normal
+            // texture's own info structure: read it from the JSON.
+            let tt = n
+                .extension_value("KHR_texture_transform")
+                .map(|v| {
+                    serde_json::from_value::<gltf::json::extensions::texture::TextureTransform>(
+                        v.clone(),
+                    )
+                    .map(|t| TextureTransform::of_json(&t))
+                    .map_err(|e| format!("{label}: normal texture: KHR_texture_transform: {e}"))
+                })
+                .transpose()?;
+            let scale = n.scale();
+            if !scale.is_finite() {
+                return Err(format!(
+                    "{label}: normal texture scale {scale} is not finite"
                 ));
             }
-            mat.emissive_texture = Some(texture_of(info, true)?);
+            mat.normal_texture =
+                read("normal texture", n.texture(), n.tex_coord(), tt, false)?.map(|t| (t, scale));
         }
-        if m.normal_texture().is_some() {
-            ignored.insert(format!("{label}: normal texture"));
+        if let Some(info) = m.emissive_texture() {
+            let tt = info.texture_transform().map(|t| TextureTransform::of(&t));
+            mat.emissive_texture = read(
+                "emissive texture",
+                info.texture(),
+                info.tex_coord(),
+                tt,
+                true,
+            )?;
         }
         if m.occlusion_texture().is_some() {
-            ignored.insert(format!("{label}: occlusion texture"));
-        }
-        if pbr.metallic_roughness_texture().is_some() {
             ignored.insert(format!(
-                "{label}: metallic-roughness texture (the factors are used)"
+                "{label}: occlusion texture (baked ambient occlusion: the renderer traces the occlusion itself)"
             ));
         }
-        if m.alpha_mode() != gltf::material::AlphaMode::Opaque {
-            ignored.insert(format!(
-                "{label}: alpha mode {:?} (rendered opaque)",
-                m.alpha_mode()
-            ));
-        }
+        mat.alpha_mode = match m.alpha_mode() {
+            gltf::material::AlphaMode::Opaque => AlphaMode::Opaque,
+            gltf::material::AlphaMode::Mask => {
+                let cutoff = m.alpha_cutoff().unwrap_or(0.5);
+                if !cutoff.is_finite() || cutoff < 0.0 {
+                    return Err(format!(
+                        "{label}: alphaCutoff {cutoff} is not a non-negative number"
+                    ));
+                }
+                AlphaMode::Mask { cutoff }
+            }
+            gltf::material::AlphaMode::Blend => {
+                notes.push(format!(
+                    "{label}: alpha mode BLEND rendered as stochastic coverage (each ray meets the surface \
+                     with probability alpha, the blend in expectation)"
+                ));
+                AlphaMode::Blend
+            }
+        };
         if m.transmission()
             .is_some_and(|t| t.transmission_texture().is_some())
         {
             ignored.insert(format!("{label}: transmission texture"));
         }
-        if mat.metallic < 1.0 && mat.transmission < 1.0 && mat.roughness < 1.0 {
+        let textured_metal = mat.metallic_roughness_texture.is_some() && mat.metallic > 0.0;
+        if !textured_metal && mat.metallic < 1.0 && mat.transmission < 1.0 && mat.roughness < 1.0 {
             ignored.insert(format!(
                 "{label}: the specular layer of its non-metal part (roughness < 1): rendered Lambertian"
+            ));
+        }
+        if textured_metal {
+            ignored.insert(format!(
+                "{label}: the specular layer of its non-metal texels (metallic < 1): rendered Lambertian"
             ));
         }
         if mat.transmission > 0.0 && mat.roughness > 0.0 {
@@ -310,7 +395,7 @@ fn import(
                 "{label}: roughness of a transmissive material (smooth glass is used)"
             ));
         }
-        tex_coord_of_material.push(tex_coord);
+        tex_coord_of_material.push(tex_coord.unwrap_or(0));
         b.materials.push(mat);
     }
     let default_material = b.materials.len() as u32;
@@ -322,6 +407,8 @@ fn import(
     });
     tex_coord_of_material.push(0);
     b.textures = textures;
+    b.notes.extend(notes);
+    b.purpose = top_level_purpose(&document)?;
     if document
         .meshes()
         .flat_map(|m| m.primitives().collect::<Vec<_>>())
@@ -477,12 +564,64 @@ fn import(
     Ok(b.build())
 }
 
+/// The file's top-level `extras` as JSON (Null when it has none).
+fn top_level_extras(document: &gltf::Document) -> Result<serde_json::Value, String> {
+    match document.as_json().extras.as_ref() {
+        Some(extras) => serde_json::from_str(extras.get()).map_err(|e| format!("extras: {e}")),
+        None => Ok(serde_json::Value::Null),
+    }
+}
+
+/// `extras.purpose`: what the scene is for, in one sentence.
+fn top_level_purpose(document: &gltf::Document) -> Result<Option<String>, String> {
+    match top_level_extras(document)?.get("purpose") {
+        None => Ok(None),
+        Some(serde_json::Value::String(p)) => Ok(Some(p.trim().to_string())),
+        Some(other) => Err(format!("extras.purpose must be a string, found {other}")),
+    }
+}
+
+/// A `KHR_texture_transform` as read from a textureInfo or from raw JSON.
+struct TextureTransform {
+    offset: [f32; 2],
+    rotation: f32,
+    scale: [f32; 2],
+    tex_coord: Option<u32>,
+}
+
+impl TextureTransform {
+    fn of(t: &gltf::texture::TextureTransform) -> Self {
+        TextureTransform {
+            offset: t.offset(),
+            rotation: t.rotation(),
+            scale: t.scale(),
+            tex_coord: t.tex_coord(),
+        }
+    }
+
+    fn of_json(t: &gltf::json::extensions::texture::TextureTransform) -> Self {
+        TextureTransform {
+            offset: t.offset.0,
+            rotation: t.rotation.0,
+            scale: t.scale.0,
+            tex_coord: t.tex_coord,
+        }
+    }
+}
+
+fn uv_transform(t: &TextureTransform) -> Result<UvTransform, String> {
+    let values = [t.offset[0], t.offset[1], t.rotation, t.scale[0], t.scale[1]];
+    if !values.iter().all(|v| v.is_finite()) {
+        return Err(format!(
+            "KHR_texture_transform has a non-finite value (offset {:?}, rotation {}, scale {:?})",
+            t.offset, t.rotation, t.scale
+        ));
+    }
+    Ok(UvTransform::new(t.offset, t.rotation, t.scale))
+}
+
 fn top_level_resolution(document: &gltf::Document) -> Result<Option<(u32, u32)>, String> {
-    let Some(extras) = document.as_json().extras.as_ref() else {
-        return Ok(None);
-    };
-    let value: serde_json::Value =
-        serde_json::from_str(extras.get()).map_err(|e| format!("extras: {e}"))?;
+    let value = top_level_extras(document)?;
     let Some(res) = value.get("resolution") else {
         return Ok(None);
     };
@@ -555,10 +694,17 @@ fn decode_image(
             )
         })
         .collect();
+    // Two channels are grey + alpha, four RGB + alpha; alpha is linear in glTF (§3.9.2).
+    let alpha = if channels == 2 || channels == 4 {
+        (0..n).map(|i| channel(i, channels - 1)).collect()
+    } else {
+        Vec::new()
+    };
     Ok(Texture {
         width: w,
         height: h,
         texels,
+        alpha,
         wrap_s: wrap.0,
         wrap_t: wrap.1,
     })
@@ -638,10 +784,14 @@ fn add_primitive(
         .read_tex_coords(tex_coord)
         .map(|t| t.into_f32().map(Vec2::from).collect());
     let count = positions.len();
-    let textured = b
-        .materials
-        .get(material as usize)
-        .is_some_and(|m| m.base_color_texture.is_some() || m.emissive_texture.is_some());
+    let mat = b.materials.get(material as usize);
+    let textured = mat.is_some_and(|m| {
+        m.base_color_texture.is_some()
+            || m.emissive_texture.is_some()
+            || m.metallic_roughness_texture.is_some()
+            || m.normal_texture.is_some()
+    });
+    let normal_mapped = mat.is_some_and(|m| m.normal_texture.is_some());
     if textured && uvs.is_none() {
         ignored.insert(format!(
             "a textured primitive without TEXCOORD_{tex_coord} (its texture is read at uv = 0)"
@@ -654,6 +804,19 @@ fn add_primitive(
         return Err(format!(
             "TEXCOORD_{tex_coord} has a different count than POSITION"
         ));
+    }
+    // Tangents for the normal texture: the file's TANGENT attribute, else one per triangle
+    // from its texture coordinates (below).
+    let file_tangents: Option<Vec<Vec4>> = if normal_mapped {
+        reader.read_tangents().map(|t| t.map(Vec4::from).collect())
+    } else {
+        None
+    };
+    if file_tangents.as_ref().is_some_and(|t| t.len() != count) {
+        return Err("TANGENT has a different count than POSITION".into());
+    }
+    if normal_mapped && b.tangents.len() < b.triangles.len() {
+        b.tangents.resize(b.triangles.len(), [Vec4::ZERO; 3]);
     }
     let indices: Vec<u32> = match reader.read_indices() {
         Some(i) => i.into_u32().collect(),
@@ -709,7 +872,49 @@ fn add_primitive(
             Some(t) => idx.map(|i| t[i]),
             None => [Vec2::ZERO; 3],
         };
+        if normal_mapped {
+            let sign = if flip { -1.0 } else { 1.0 };
+            let t = match &file_tangents {
+                // A tangent is a direction on the surface: it maps with the world matrix
+                // itself; a mirroring one flips the bitangent's handedness.
+                Some(ts) => idx.map(|i| {
+                    let xyz = Mat3::from_mat4(world) * ts[i].truncate();
+                    let w = if ts[i].w < 0.0 { -1.0 } else { 1.0 };
+                    xyz.normalize_or_zero().extend(w * sign)
+                }),
+                None => [triangle_tangent(p, uv, face); 3],
+            };
+            b.tangents.push(t);
+        } else if !b.tangents.is_empty() {
+            b.tangents.push([Vec4::ZERO; 3]);
+        }
         b.triangles.push(Triangle { p, n, uv, material });
     }
     Ok(())
+}
+
+/// A triangle's tangent frame from its texture coordinates (Lengyel, "Computing Tangent Space
+/// Basis Vectors for an Arbitrary Mesh", 2001): the surface directions dP/du and dP/dv. glTF's
+/// v runs down the image while a normal texture's +Y is up (glTF 2.0 §3.9.3), so the bitangent
+/// glTF means is −dP/dv, and w is the sign that makes w · (n × t) point along it. Zero where
+/// the texture coordinates are degenerate (no frame: the normal texture is not applied).
+fn triangle_tangent(p: [Vec3; 3], uv: [Vec2; 3], n: Vec3) -> Vec4 {
+    let (e1, e2) = (p[1] - p[0], p[2] - p[0]);
+    let (d1, d2) = (uv[1] - uv[0], uv[2] - uv[0]);
+    let det = d1.x * d2.y - d2.x * d1.y;
+    if det.abs() < 1e-12 || !det.is_finite() {
+        return Vec4::ZERO;
+    }
+    let dpdu = (e1 * d2.y - e2 * d1.y) / det;
+    let dpdv = (e2 * d1.x - e1 * d2.x) / det;
+    let t = (dpdu - n * n.dot(dpdu)).normalize_or_zero();
+    if t == Vec3::ZERO {
+        return Vec4::ZERO;
+    }
+    let w = if n.cross(t).dot(-dpdv) < 0.0 {
+        -1.0
+    } else {
+        1.0
+    };
+    t.extend(w)
 }

@@ -5,7 +5,21 @@ use crate::bsdf::{Bsdf, Lobe};
 use crate::Color;
 use glam::Vec2;
 
-use super::Texture;
+use super::{Texture, TextureRef};
+
+/// glTF's `alphaMode`: how the base colour's alpha (factor × texture) decides whether a ray
+/// meets the surface at all. Every ray obeys it: camera, light and shadow rays.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum AlphaMode {
+    /// The alpha is ignored: the surface is solid everywhere.
+    Opaque,
+    /// glTF MASK: solid where alpha ≥ `cutoff`, a hole elsewhere (glTF 2.0 §3.9.6).
+    Mask { cutoff: f32 },
+    /// glTF BLEND, as stochastic coverage: a ray meets the surface with probability alpha and
+    /// passes it otherwise, which in expectation is the "over" blend of the surface on what lies
+    /// behind it (the rasteriser's alpha blend, without sorting).
+    Blend,
+}
 
 /// Which model(s) a material maps to; `info` counts materials by this.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
@@ -16,6 +30,8 @@ pub enum MaterialModel {
     Dielectric,
     /// A stochastic blend of the above (see [`Material::bsdf`]).
     Blend,
+    /// Metallic and roughness read per hit from a texture: any of the above, texel by texel.
+    Textured,
 }
 
 impl MaterialModel {
@@ -26,6 +42,7 @@ impl MaterialModel {
             MaterialModel::RoughConductor => "rough conductor (GGX)",
             MaterialModel::Dielectric => "smooth dielectric",
             MaterialModel::Blend => "blend",
+            MaterialModel::Textured => "metallic-roughness texture",
         }
     }
 }
@@ -34,14 +51,23 @@ impl MaterialModel {
 pub struct Material {
     pub name: String,
     pub base_color: Color,
-    pub base_color_texture: Option<u32>,
+    pub base_color_texture: Option<TextureRef>,
+    /// The base colour factor's alpha (× the texture's alpha: the coverage).
+    pub base_alpha: f32,
+    pub alpha_mode: AlphaMode,
     pub metallic: f32,
     pub roughness: f32,
+    /// glTF's metallic-roughness texture: roughness in G, metalness in B, each multiplying
+    /// its factor (glTF 2.0 §3.9.2).
+    pub metallic_roughness_texture: Option<TextureRef>,
+    /// Tangent-space normal texture and its `scale` (glTF 2.0 §3.9.3), applied where the
+    /// triangle has a tangent frame (`Scene::tangents`).
+    pub normal_texture: Option<(TextureRef, f32)>,
     pub transmission: f32,
     pub ior: f32,
     /// Emitted radiance W/(sr·m²): emissiveFactor × emissiveStrength.
     pub emission: Color,
-    pub emissive_texture: Option<u32>,
+    pub emissive_texture: Option<TextureRef>,
 }
 
 impl Material {
@@ -50,8 +76,12 @@ impl Material {
             name: String::new(),
             base_color: albedo,
             base_color_texture: None,
+            base_alpha: 1.0,
+            alpha_mode: AlphaMode::Opaque,
             metallic: 0.0,
             roughness: 1.0,
+            metallic_roughness_texture: None,
+            normal_texture: None,
             transmission: 0.0,
             ior: 1.5,
             emission: Color::ZERO,
@@ -96,7 +126,9 @@ impl Material {
     }
 
     pub fn model(&self) -> MaterialModel {
-        if self.transmission >= 1.0 {
+        if self.metallic_roughness_texture.is_some() && self.transmission < 1.0 {
+            MaterialModel::Textured
+        } else if self.transmission >= 1.0 {
             MaterialModel::Dielectric
         } else if self.transmission > 0.0 || (self.metallic > 0.0 && self.metallic < 1.0) {
             MaterialModel::Blend
@@ -107,6 +139,30 @@ impl Material {
             MaterialModel::Mirror
         } else {
             MaterialModel::RoughConductor
+        }
+    }
+
+    /// The coverage at texture coordinate `uv`: the base colour's alpha, factor × texture.
+    #[inline]
+    pub fn coverage(&self, uv: Vec2, textures: &[Texture]) -> f32 {
+        match &self.base_color_texture {
+            Some(t) => self.base_alpha * t.alpha(uv, textures),
+            None => self.base_alpha,
+        }
+    }
+
+    /// Metallic and roughness at `uv`: the factors, times the texture's B and G channels.
+    #[inline(always)]
+    pub fn metallic_roughness(&self, uv: Vec2, textures: &[Texture]) -> (f32, f32) {
+        match &self.metallic_roughness_texture {
+            Some(t) => {
+                let texel = t.color(uv, textures);
+                (
+                    (self.metallic * texel.z).clamp(0.0, 1.0),
+                    (self.roughness * texel.y).clamp(0.0, 1.0),
+                )
+            }
+            None => (self.metallic, self.roughness),
         }
     }
 
@@ -121,26 +177,28 @@ impl Material {
     ///   as Lambertian, which conserves energy.
     ///
     /// Every weight is a probability, so the mixture conserves energy when its parts do.
+    /// Metallic and roughness are read per hit when the material has their texture.
     #[inline(always)]
     pub fn bsdf(&self, uv: Vec2, textures: &[Texture]) -> Bsdf {
-        let color = match self.base_color_texture {
-            Some(t) => self.base_color * textures[t as usize].lookup(uv),
+        let color = match &self.base_color_texture {
+            Some(t) => self.base_color * t.color(uv, textures),
             None => self.base_color,
         };
-        let conductor = if self.roughness <= 0.0 {
+        let (metallic, roughness) = self.metallic_roughness(uv, textures);
+        let conductor = if roughness <= 0.0 {
             Lobe::Mirror { reflectance: color }
         } else {
             Lobe::Conductor {
                 reflectance: color,
-                alpha: (self.roughness * self.roughness).max(1e-4),
+                alpha: (roughness * roughness).max(1e-4),
             }
         };
-        let opaque = if self.metallic >= 1.0 {
+        let opaque = if metallic >= 1.0 {
             Bsdf::single(conductor)
-        } else if self.metallic <= 0.0 {
+        } else if metallic <= 0.0 {
             Bsdf::single(Lobe::Lambert { albedo: color })
         } else {
-            Bsdf::mix(Lobe::Lambert { albedo: color }, conductor, self.metallic)
+            Bsdf::mix(Lobe::Lambert { albedo: color }, conductor, metallic)
         };
         if self.transmission <= 0.0 {
             opaque
