@@ -57,7 +57,8 @@ pub fn top_bar(ui: &mut egui::Ui, state: &mut ViewerState, info: &Info) {
             .selected_text(info.scene)
             .show_ui(ui, |ui| {
                 for n in &builtin {
-                    ui.selectable_value(&mut pick, n.to_string(), *n);
+                    ui.selectable_value(&mut pick, n.to_string(), *n)
+                        .on_hover_text(crate::scene::builtin::description(n));
                 }
             });
         if pick != state.persisted.scene {
