@@ -52,6 +52,38 @@ pub fn to_display_rgba8(image: &LayerImage, exposure: f32) -> Vec<u8> {
     out
 }
 
+/// Luminance of linear Rec. 709 RGB (ITU-R BT.709 weights).
+#[inline]
+pub fn luminance(c: Color) -> f32 {
+    0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
+}
+
+/// The mid grey that [`auto_exposure`] puts the image's key at (Reinhard et al. 2002's 0.18).
+pub const MID_GREY: f32 = 0.18;
+
+/// Automatic exposure, in stops: the one that puts the image's log-average luminance (the
+/// geometric mean, Reinhard et al. 2002, "Photographic Tone Reproduction", eq. 1) at
+/// [`MID_GREY`]. Black and non-finite pixels are left out of the mean (a black background
+/// says nothing about how bright the scene is, and one zero would drag the geometric mean to
+/// zero); an image with no lit pixel gets 0. Real files come in any units (lux, W, candela
+/// over millimetres): this brings each to a viewable image, and it is what `render
+/// --exposure auto` applies.
+pub fn auto_exposure(image: &LayerImage) -> f32 {
+    let (mut sum, mut n) = (0.0f64, 0u64);
+    for c in &image.pixels {
+        let y = luminance(*c);
+        if y > 0.0 && y.is_finite() {
+            sum += (y as f64).ln();
+            n += 1;
+        }
+    }
+    if n == 0 {
+        return 0.0;
+    }
+    let key = (sum / n as f64).exp();
+    ((MID_GREY as f64 / key).log2() as f32).clamp(-64.0, 64.0)
+}
+
 enum Format {
     Exr,
     Png,
@@ -195,5 +227,23 @@ mod tests {
         });
         assert_eq!(leftovers.count(), 0);
         std::fs::remove_dir_all(&dir).ok();
+    }
+
+    /// Two pixels of luminance 0.02 and 0.08 (geometric mean 0.04) and a black one: the
+    /// exposure brings 0.04 to 0.18, log2(4.5) stops; scaling the image by 2^10 (other units)
+    /// takes 10 stops off it; a black image keeps exposure 0.
+    #[test]
+    fn auto_exposure_puts_the_log_average_at_mid_grey() {
+        let mut img = LayerImage::new(3, 1);
+        img.pixels = vec![Color::splat(0.02), Color::splat(0.08), Color::ZERO];
+        let e = auto_exposure(&img);
+        assert!((e - 4.5f32.log2()).abs() < 1e-5, "{e}");
+        for p in &mut img.pixels {
+            *p *= 1024.0;
+        }
+        assert!((auto_exposure(&img) - (4.5f32.log2() - 10.0)).abs() < 1e-4);
+        assert_eq!(auto_exposure(&LayerImage::new(2, 2)), 0.0);
+        img.pixels[2] = Color::splat(f32::NAN);
+        assert!(auto_exposure(&img).is_finite());
     }
 }

@@ -1,4 +1,4 @@
-use super::RenderArgs;
+use super::{Exposure, RenderArgs};
 use bidirlab::image_io::{read_image, write_image};
 use bidirlab::integrators;
 use bidirlab::metrics::compare as compare_images;
@@ -37,7 +37,7 @@ pub fn render(
     spp: Option<u64>,
     time: Option<f64>,
     output: &Path,
-    exposure: f32,
+    exposure: Exposure,
     quiet: bool,
 ) -> Result<(), String> {
     // Check the output's type before spending time on the render.
@@ -103,7 +103,15 @@ pub fn render(
     }
     let st = session.stats();
     let image = session.snapshot(0);
-    write_image(output, &image, exposure).map_err(|e| e.to_string())?;
+    let stops = match exposure {
+        Exposure::Stops(s) => s,
+        Exposure::Auto => {
+            let s = bidirlab::image_io::auto_exposure(&image);
+            println!("auto exposure: {s:+.2} stops (log-average luminance at mid grey)");
+            s
+        }
+    };
+    write_image(output, &image, stops).map_err(|e| e.to_string())?;
     let light_paths = if st.light_paths > 0 {
         format!(
             ", {:.3} M light paths/s",
@@ -180,6 +188,9 @@ pub fn describe_scene(scene: &Scene) -> String {
     use std::fmt::Write;
     let mut s = String::new();
     let _ = writeln!(s, "scene: {}", scene.name);
+    if let Some(p) = &scene.purpose {
+        let _ = writeln!(s, "purpose: {p}");
+    }
     let _ = writeln!(
         s,
         "triangles: {} ({} in the BVH)",
@@ -222,12 +233,16 @@ pub fn describe_scene(scene: &Scene) -> String {
             _ => 0.0,
         })
         .sum();
-    let _ = writeln!(
-        s,
-        "emissive triangles: {} (total power {:.4} W, luminance-weighted)",
-        area.len(),
-        emissive_power
-    );
+    if area.is_empty() {
+        let _ = writeln!(s, "emissive triangles: none");
+    } else {
+        let _ = writeln!(
+            s,
+            "emissive triangles: {} (total power {:.4} W, luminance-weighted)",
+            area.len(),
+            emissive_power
+        );
+    }
     let punctual: Vec<String> = scene
         .lights
         .iter()

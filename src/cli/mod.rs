@@ -88,9 +88,10 @@ enum Command {
         /// Output file: .exr or .png
         #[arg(long, short = 'o')]
         output: std::path::PathBuf,
-        /// Exposure in stops for PNG output
-        #[arg(long, default_value_t = 0.0)]
-        exposure: f32,
+        /// Exposure in stops for PNG output, or `auto`: the image's log-average luminance (of
+        /// its lit pixels) at mid grey 0.18
+        #[arg(long, default_value = "0", value_parser = parse_exposure)]
+        exposure: Exposure,
         /// No progress bar
         #[arg(long)]
         quiet: bool,
@@ -165,6 +166,23 @@ pub struct ViewArgs {
     /// Folder for the saved settings (default: the platform's config folder)
     #[arg(long, value_name = "DIR")]
     settings_dir: Option<std::path::PathBuf>,
+}
+
+/// `render --exposure`: a number of stops, or automatic.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Exposure {
+    Stops(f32),
+    Auto,
+}
+
+fn parse_exposure(s: &str) -> Result<Exposure, String> {
+    if s.trim().eq_ignore_ascii_case("auto") {
+        return Ok(Exposure::Auto);
+    }
+    match s.trim().parse::<f32>() {
+        Ok(v) if v.is_finite() => Ok(Exposure::Stops(v)),
+        _ => Err(format!("{s}: expected a number of stops or `auto`")),
+    }
 }
 
 #[cfg(feature = "viewer")]

@@ -613,7 +613,7 @@ pub fn report_markdown(
             let _ = writeln!(
                 s,
                 "{}. {}.\n",
-                capitalise(&r.description),
+                capitalise(r.description.trim_end_matches('.')),
                 r.features.describe()
             );
         }
