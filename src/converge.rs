@@ -56,13 +56,10 @@ pub struct Checkpoint {
 }
 
 impl Checkpoint {
-    /// Scores `image` against `reference` with the render's statistics.
-    pub fn score(
-        stats: &Stats,
-        image: &LayerImage,
-        reference: &LayerImage,
-    ) -> Result<Self, String> {
-        let m = metrics::compare(image, reference)?;
+    /// Scores `image` against `reference` (on the pixels its mask keeps) with the render's
+    /// statistics.
+    pub fn score(stats: &Stats, image: &LayerImage, reference: &Reference) -> Result<Self, String> {
+        let m = metrics::compare_masked(image, &reference.image, reference.mask.as_deref())?;
         Ok(Checkpoint {
             elapsed: stats.elapsed,
             spp: stats.spp,
@@ -213,7 +210,7 @@ impl Curve {
     pub fn checkpoint_paused(
         &mut self,
         session: &RenderSession,
-        reference: &LayerImage,
+        reference: &Reference,
     ) -> Result<(Checkpoint, LayerImage), String> {
         let t0 = Instant::now();
         let stats = session.stats();
@@ -230,7 +227,7 @@ impl Curve {
     pub fn checkpoint(
         &mut self,
         session: &RenderSession,
-        reference: &LayerImage,
+        reference: &Reference,
     ) -> Result<(Checkpoint, LayerImage), String> {
         let was_paused = session.is_paused();
         session.pause_and_wait();
@@ -432,6 +429,21 @@ pub struct Reference {
     /// variance of the mean, weighted as relMSE weighs errors). Errors below a few times
     /// this are the reference's, not the run's.
     pub noise_floor: Option<f64>,
+    /// The pixels the error figures compare (true), one per pixel: where the reference's own
+    /// method could not render a pixel completely, it is left out. None: every pixel.
+    pub mask: Option<Vec<bool>>,
+}
+
+impl Reference {
+    /// A reference image of every pixel, of unknown noise.
+    pub fn new(image: LayerImage, description: &str) -> Self {
+        Reference {
+            image,
+            description: description.to_string(),
+            noise_floor: None,
+            mask: None,
+        }
+    }
 }
 
 /// A converged image shipped with a built-in scene.
@@ -440,22 +452,63 @@ pub struct BuiltinReference {
     pub file: &'static str,
     pub description: &'static str,
     bytes: &'static [u8],
+    /// Its mask (8-bit grey PNG, white = compared), where it has one.
+    pub mask_file: Option<&'static str>,
+    mask_bytes: Option<&'static [u8]>,
 }
 
-/// The Mitsuba 3 references of the built-in scenes (`tests/data`, copied from the shared
-/// reference set). They use unlimited depth, which a max depth of 64 does not tell apart.
+/// The Mitsuba 3 references of the built-in scenes (`tests/data`: how each was made, its
+/// blend, mask and measured noise are in tests/data/README.md). They use unlimited depth,
+/// which a max depth of 64 does not tell apart. Every built-in scene has one (a unit test
+/// holds the two tables together).
 pub const BUILTIN_REFERENCES: &[BuiltinReference] = &[
     BuiltinReference {
         scene: "cornell-box",
         file: "tests/data/cornell-box.exr",
         description: "Mitsuba 3 path tracer, unlimited depth, 9216 spp",
         bytes: include_bytes!("../tests/data/cornell-box.exr"),
+        mask_file: None,
+        mask_bytes: None,
     },
     BuiltinReference {
         scene: "caustic-glass",
         file: "tests/data/caustic-glass.exr",
         description: "Mitsuba 3 path tracer (8192 spp) on glass and mirror pixels, its light tracer (5120 spp) elsewhere, unlimited depth",
         bytes: include_bytes!("../tests/data/caustic-glass.exr"),
+        mask_file: None,
+        mask_bytes: None,
+    },
+    BuiltinReference {
+        scene: "veach-mis",
+        file: "tests/data/veach-mis.exr",
+        description: "Mitsuba 3 path tracer, 2×16384 spp, unlimited depth",
+        bytes: include_bytes!("../tests/data/veach-mis.exr"),
+        mask_file: None,
+        mask_bytes: None,
+    },
+    BuiltinReference {
+        scene: "door",
+        file: "tests/data/door.exr",
+        description: "Mitsuba 3 light tracer, 2×4096 spp, unlimited depth (no pixel sees a light or a specular surface)",
+        bytes: include_bytes!("../tests/data/door.exr"),
+        mask_file: None,
+        mask_bytes: None,
+    },
+    BuiltinReference {
+        scene: "lamp-caustic",
+        file: "tests/data/lamp-caustic.exr",
+        description: "Mitsuba 3 light tracer (2×32768 spp) on diffuse first hits, its path tracer (2×4096 spp) on glass and mirror pixels, which the mask leaves out; unlimited depth. Camera-path integrators (naive, nee, mis) cannot render the point light's caustics and converge to tests/data/lamp-caustic-path.exr instead, so their error levels off here at that bias",
+        bytes: include_bytes!("../tests/data/lamp-caustic.exr"),
+        mask_file: Some("tests/data/lamp-caustic-mask.png"),
+        mask_bytes: Some(include_bytes!("../tests/data/lamp-caustic-mask.png")),
+    },
+    BuiltinReference {
+        scene: "glossy-corner",
+        file: "tests/data/glossy-corner.exr",
+        description: "Mitsuba 3 path tracer, 2×16384 spp, unlimited depth",
+        bytes: include_bytes!("../tests/data/glossy-corner.exr"),
+        mask_file: None,
+        mask_bytes: None,
     },
 ];
 
@@ -481,15 +534,47 @@ impl BuiltinReference {
         })
     }
 
+    /// The shipped mask at full size (true = compared), where the reference has one; it must
+    /// be the reference's size.
+    pub fn mask(&self) -> Result<Option<Vec<bool>>, String> {
+        let (Some(file), Some(bytes)) = (self.mask_file, self.mask_bytes) else {
+            return Ok(None);
+        };
+        let img = image::load_from_memory_with_format(bytes, image::ImageFormat::Png)
+            .map_err(|e| format!("{file}: cannot decode: {e}"))?
+            .to_luma8();
+        let full = self.image()?;
+        if (img.width(), img.height()) != (full.width, full.height) {
+            return Err(format!(
+                "{file}: the mask is {}×{} but its reference {} is {}×{}",
+                img.width(),
+                img.height(),
+                self.file,
+                full.width,
+                full.height
+            ));
+        }
+        Ok(Some(img.pixels().map(|p| p[0] >= 128).collect()))
+    }
+
     /// The reference at `width`×`height`, if that size divides the shipped one by a whole
     /// factor in both directions (box-downsampled: with the box pixel filter of `SCENES.md` a
-    /// pixel of the smaller image is exactly the mean of the k×k pixels it covers).
+    /// pixel of the smaller image is exactly the mean of the k×k pixels it covers). A mask
+    /// keeps a pixel of the smaller image only where it keeps all k×k pixels it covers.
     pub fn at_size(&self, width: u32, height: u32) -> Result<Option<Reference>, String> {
         let full = self.image()?;
         let Some(image) = downsample_box(&full, width, height) else {
             return Ok(None);
         };
         let k = full.width / width;
+        let mask = self.mask()?.map(|m| {
+            (0..width * height)
+                .map(|i| {
+                    let (x, y) = (i % width, i / width);
+                    (0..k * k).all(|j| m[((y * k + j / k) * full.width + x * k + j % k) as usize])
+                })
+                .collect::<Vec<bool>>()
+        });
         let size = if k == 1 {
             String::new()
         } else {
@@ -498,10 +583,19 @@ impl BuiltinReference {
                 full.width, full.height
             )
         };
+        let masked = match (&mask, self.mask_file) {
+            (Some(m), Some(f)) => format!(
+                "; compared on the {} of {} pixels that {f} keeps",
+                m.iter().filter(|&&k| k).count(),
+                m.len()
+            ),
+            _ => String::new(),
+        };
         Ok(Some(Reference {
             image,
-            description: format!("{} ({}{size})", self.file, self.description),
+            description: format!("{} ({}{size}{masked})", self.file, self.description),
             noise_floor: None,
+            mask,
         }))
     }
 }
@@ -598,6 +692,7 @@ pub fn render_reference(
                 settings.integrator, stats.elapsed, stats.spp
             ),
             noise_floor: (stats.spp >= 2 && floor.is_finite()).then_some(floor),
+            mask: None,
         },
         stats,
     ))
@@ -652,11 +747,7 @@ pub fn obtain_reference(
                     image.height
                 ));
             }
-            let reference = Reference {
-                image,
-                description: format!("{} (given)", path.display()),
-                noise_floor: None,
-            };
+            let reference = Reference::new(image, &format!("{} (given)", path.display()));
             return Ok((reference, notes));
         }
         ReferenceChoice::Auto {
@@ -757,7 +848,7 @@ pub fn run_one(
     scene: Arc<Scene>,
     label: &str,
     settings: &RenderSettings,
-    reference: &LayerImage,
+    reference: &Reference,
     opts: &ConvergeOptions,
     progress: &mut dyn FnMut(&Checkpoint),
 ) -> Result<RunResult, String> {
@@ -847,7 +938,7 @@ impl Live {
 pub fn run_all(
     scene: Arc<Scene>,
     runs: &[(String, RenderSettings)],
-    reference: &LayerImage,
+    reference: &Reference,
     opts: &ConvergeOptions,
     progress: &mut dyn FnMut(usize, &Checkpoint),
 ) -> Result<Vec<RunResult>, String> {
@@ -862,10 +953,11 @@ pub fn run_all(
     }
     let mut lives = Vec::new();
     for (label, settings) in runs {
-        if (settings.width, settings.height) != (reference.width, reference.height) {
+        let r = &reference.image;
+        if (settings.width, settings.height) != (r.width, r.height) {
             return Err(format!(
                 "{label}: the render is {}×{} but the reference {}×{}",
-                settings.width, settings.height, reference.width, reference.height
+                settings.width, settings.height, r.width, r.height
             ));
         }
         let mut s = settings.clone();
@@ -1256,8 +1348,34 @@ mod tests {
             let img = r.image().unwrap();
             assert_eq!((img.width, img.height), (256, 256));
             check_reference(&img, r.file).unwrap();
-            assert!(r.at_size(64, 64).unwrap().is_some());
+            let small = r.at_size(64, 64).unwrap().unwrap();
+            assert_eq!(small.mask.is_some(), r.mask_file.is_some(), "{}", r.scene);
             assert!(r.at_size(100, 100).unwrap().is_none());
+        }
+        // Every built-in scene has its reference, and every reference its scene.
+        for name in crate::scene::builtin::names() {
+            assert!(
+                BuiltinReference::find(name).is_some(),
+                "{name} has no reference"
+            );
+        }
+        for r in BUILTIN_REFERENCES {
+            assert!(
+                crate::scene::builtin::names().contains(&r.scene),
+                "{}",
+                r.scene
+            );
+        }
+        // lamp-caustic's mask leaves out the glass and mirror pixels (tests/data/README.md:
+        // 9 370 of 65 536); downsampled, a pixel stays only where all it covers stays.
+        let lamp = BuiltinReference::find("lamp-caustic").unwrap();
+        let full = lamp.mask().unwrap().unwrap();
+        assert_eq!(full.iter().filter(|&&k| !k).count(), 9370);
+        let half = lamp.at_size(128, 128).unwrap().unwrap().mask.unwrap();
+        for (i, &kept) in half.iter().enumerate() {
+            let (x, y) = (i % 128, i / 128);
+            let all = (0..4).all(|j| full[(2 * y + j / 2) * 256 + 2 * x + j % 2]);
+            assert_eq!(kept, all);
         }
         let mut bad = LayerImage::new(2, 2);
         bad.pixels[1].x = f32::NAN;

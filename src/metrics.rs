@@ -1,6 +1,7 @@
 //! Image error figures of `SCENES.md`, over all pixels and channels:
 //! RMSE; relMSE = mean((x − ref)² / (ref² + 0.01)); and MAPE, the mean absolute percentage
-//! error over the values where ref > 0.
+//! error over the values where ref > 0. With a mask, "all pixels" are the pixels it keeps: a
+//! reference's mask leaves out what its own method could not render (see tests/data/README.md).
 
 use crate::film::LayerImage;
 
@@ -14,14 +15,38 @@ pub struct ErrorMetrics {
 
 /// Compares `image` to `reference`; they must have the same size.
 pub fn compare(image: &LayerImage, reference: &LayerImage) -> Result<ErrorMetrics, String> {
+    compare_masked(image, reference, None)
+}
+
+/// [`compare`] over the pixels `mask` keeps (true = compared; one entry per pixel, row by row).
+pub fn compare_masked(
+    image: &LayerImage,
+    reference: &LayerImage,
+    mask: Option<&[bool]>,
+) -> Result<ErrorMetrics, String> {
     if image.width != reference.width || image.height != reference.height {
         return Err(format!(
             "sizes differ: {}×{} against a {}×{} reference",
             image.width, image.height, reference.width, reference.height
         ));
     }
-    let (mut se, mut rel, mut ape, mut n_ape) = (0.0f64, 0.0f64, 0.0f64, 0u64);
-    for (x, r) in image.pixels.iter().zip(&reference.pixels) {
+    if let Some(m) = mask {
+        if m.len() != reference.pixels.len() {
+            return Err(format!(
+                "the mask has {} pixels, the {}×{} reference {}",
+                m.len(),
+                reference.width,
+                reference.height,
+                reference.pixels.len()
+            ));
+        }
+    }
+    let (mut se, mut rel, mut ape, mut n_ape, mut kept) = (0.0f64, 0.0f64, 0.0f64, 0u64, 0usize);
+    for (i, (x, r)) in image.pixels.iter().zip(&reference.pixels).enumerate() {
+        if mask.is_some_and(|m| !m[i]) {
+            continue;
+        }
+        kept += 1;
         for c in 0..3 {
             let (x, r) = (x[c] as f64, r[c] as f64);
             let d = x - r;
@@ -33,7 +58,7 @@ pub fn compare(image: &LayerImage, reference: &LayerImage) -> Result<ErrorMetric
             }
         }
     }
-    let n = (image.pixels.len() * 3).max(1) as f64;
+    let n = (kept * 3).max(1) as f64;
     Ok(ErrorMetrics {
         rmse: (se / n).sqrt(),
         rel_mse: rel / n,
@@ -62,5 +87,14 @@ mod tests {
         assert!((m.rel_mse - 0.5 * (0.25 / 1.01 + 0.01 / 0.01)).abs() < 1e-6);
         assert!((m.mape - 50.0).abs() < 1e-4);
         assert!(compare(&a, &LayerImage::new(1, 1)).is_err());
+        // Masking out the second pixel leaves the first one's figures alone.
+        let m = compare_masked(&a, &r, Some(&[true, false])).unwrap();
+        assert!((m.rmse - 0.5).abs() < 1e-6);
+        assert!((m.rel_mse - 0.25 / 1.01).abs() < 1e-6);
+        assert!((m.mape - 50.0).abs() < 1e-4);
+        assert!(
+            compare_masked(&a, &r, Some(&[true])).is_err(),
+            "mask of another size"
+        );
     }
 }

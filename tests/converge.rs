@@ -366,7 +366,7 @@ fn user_errors_are_messages_not_panics() {
 fn checkpoints_pause_the_render() {
     let _turn = timing_lock();
     let scene = Arc::new(builtin::open("cornell-box").unwrap());
-    let reference = LayerImage::new(16, 16);
+    let reference = Reference::new(LayerImage::new(16, 16), "black");
     let session = RenderSession::new(scene, RenderSettings::new("nee", 16, 16)).unwrap();
     std::thread::sleep(Duration::from_millis(50));
     session.pause_and_wait();
@@ -415,11 +415,7 @@ fn zero_error_runs_write_no_nan() {
         m,
     );
     let scene = Arc::new(b.build());
-    let reference = Reference {
-        image: LayerImage::new(8, 8),
-        description: "black".into(),
-        noise_floor: None,
-    };
+    let reference = Reference::new(LayerImage::new(8, 8), "black");
     let opts = ConvergeOptions {
         time: 0.2,
         checkpoints: MIN_CHECKPOINTS,
@@ -428,15 +424,7 @@ fn zero_error_runs_write_no_nan() {
         .iter()
         .map(|name| {
             let s = RenderSettings::new(name, 8, 8);
-            run_one(
-                scene.clone(),
-                name,
-                &s,
-                &reference.image,
-                &opts,
-                &mut |_| {},
-            )
-            .unwrap()
+            run_one(scene.clone(), name, &s, &reference, &opts, &mut |_| {}).unwrap()
         })
         .collect();
     for r in &runs {

@@ -185,19 +185,13 @@ pub fn converge(a: &ConvergeArgs) -> Result<(), String> {
         (SLICE_SECONDS * 1e3).round()
     );
     let mut n = 0usize;
-    let runs = run_all(
-        scene.clone(),
-        &labelled,
-        &reference.image,
-        &opts,
-        &mut |_, _| {
-            n += 1;
-            if n.is_multiple_of(4) {
-                print!(".");
-                let _ = std::io::stdout().flush();
-            }
-        },
-    )?;
+    let runs = run_all(scene.clone(), &labelled, &reference, &opts, &mut |_, _| {
+        n += 1;
+        if n.is_multiple_of(4) {
+            print!(".");
+            let _ = std::io::stdout().flush();
+        }
+    })?;
     println!();
     for r in &runs {
         let last = r.curve.last().copied().unwrap_or_default();

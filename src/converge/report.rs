@@ -505,13 +505,7 @@ pub fn generate(
             .map(|s| s.label.clone())
             .zip(settings.iter().cloned())
             .collect();
-        let runs = run_all(
-            scene.clone(),
-            &labelled,
-            &reference.image,
-            &copts,
-            &mut |_, _| {},
-        )?;
+        let runs = run_all(scene.clone(), &labelled, &reference, &copts, &mut |_, _| {})?;
         for r in &runs {
             log(&format!(
                 "{name}: {} {} spp, relMSE {:.3e}",
