@@ -505,13 +505,7 @@ pub fn generate(
             .map(|s| s.label.clone())
             .zip(settings.iter().cloned())
             .collect();
-        let runs = run_all(
-            scene.clone(),
-            &labelled,
-            &reference.image,
-            &copts,
-            &mut |_, _| {},
-        )?;
+        let runs = run_all(scene.clone(), &labelled, &reference, &copts, &mut |_, _| {})?;
         for r in &runs {
             log(&format!(
                 "{name}: {} {} spp, relMSE {:.3e}",
@@ -613,7 +607,7 @@ pub fn report_markdown(
             let _ = writeln!(
                 s,
                 "{}. {}.\n",
-                capitalise(&r.description),
+                capitalise(r.description.trim_end_matches('.')),
                 r.features.describe()
             );
         }
