@@ -300,3 +300,85 @@ mod tests {
         );
     }
 }
+
+/// Build and query figures of the two photon lookups on the same points (single thread).
+#[derive(Clone, Debug)]
+pub struct LookupFigures {
+    pub points: usize,
+    pub radius: f32,
+    pub grid_build_s: f64,
+    pub kd_build_s: f64,
+    /// Fixed-radius queries per second, and the points each found on average.
+    pub grid_queries_per_s: f64,
+    pub kd_queries_per_s: f64,
+    pub found_per_query: f64,
+    /// k-nearest queries (k = 16) per second; the grid cannot answer them.
+    pub kd_knn_per_s: f64,
+    pub grid_bytes: usize,
+    pub kd_bytes: usize,
+}
+
+/// `points` photons spread uniformly over the six faces of a unit cube (photons lie on
+/// surfaces), and `queries` gather points on the same faces, queried at the radius that finds
+/// 16 photons on average (the density a progressive render settles at, whatever the count):
+/// times both lookups' builds and queries, checking that they find the same photons.
+pub fn photon_lookup(points: usize, queries: usize) -> LookupFigures {
+    use crate::hash_grid::HashGrid;
+    use crate::kd_tree::KdTree;
+    let mut rng = Pcg32::new(7, 0);
+    let mut on_cube = || {
+        let (face, u, v) = (
+            (rng.next_f32() * 6.0) as u32 % 6,
+            rng.next_f32(),
+            rng.next_f32(),
+        );
+        let w = (face % 2) as f32;
+        match face / 2 {
+            0 => Vec3::new(w, u, v),
+            1 => Vec3::new(u, w, v),
+            _ => Vec3::new(u, v, w),
+        }
+    };
+    let positions: Vec<Vec3> = (0..points).map(|_| on_cube()).collect();
+    let at: Vec<Vec3> = (0..queries).map(|_| on_cube()).collect();
+    // 16 photons within πr² of surface out of `points` over 6 m².
+    let radius = (16.0 * 6.0 / (std::f32::consts::PI * points as f32)).sqrt();
+    let t = Instant::now();
+    let grid = HashGrid::build(positions.clone(), radius);
+    let grid_build_s = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let kd = KdTree::build(positions.clone());
+    let kd_build_s = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let mut found_grid = 0usize;
+    for p in &at {
+        grid.query(*p, |_| found_grid += 1);
+    }
+    let grid_queries_per_s = queries as f64 / t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let mut found_kd = 0usize;
+    for p in &at {
+        kd.query(*p, radius, |_| found_kd += 1);
+    }
+    let kd_queries_per_s = queries as f64 / t.elapsed().as_secs_f64();
+    assert_eq!(found_grid, found_kd, "the two lookups disagree");
+    let t = Instant::now();
+    let mut out = Vec::new();
+    for p in &at {
+        kd.nearest(*p, 16, f32::INFINITY, &mut out);
+        std::hint::black_box(&out);
+    }
+    let kd_knn_per_s = queries as f64 / t.elapsed().as_secs_f64();
+    LookupFigures {
+        points,
+        radius,
+        grid_build_s,
+        kd_build_s,
+        grid_queries_per_s,
+        kd_queries_per_s,
+        found_per_query: found_kd as f64 / queries as f64,
+        kd_knn_per_s,
+        grid_bytes: grid.memory_bytes(),
+        kd_bytes: kd.memory_bytes(),
+    }
+}

@@ -565,7 +565,7 @@ fn merge_radius_and_alpha_extremes() {
 /// A point light inside a closed glass sphere over a floor: no camera path can reach it (a
 /// light sample is blocked by the glass), so `mis` is black; light sub-paths leave through the
 /// glass (or bounce inside it until roulette ends them) and light the floor: the three
-/// light-path methods agree.
+/// light-path methods and photon mapping agree, and instant radiosity is black.
 #[test]
 fn point_light_inside_a_closed_glass_sphere() {
     let mut b = SceneBuilder::new("lamp in glass");
@@ -628,6 +628,34 @@ fn point_light_inside_a_closed_glass_sphere() {
             &format!("{name} vs light"),
         );
     }
+    // Photons leave the glass and land on the floor; a pass's photons light many pixels at
+    // once, so the floor's mean is judged over independent renders, not its pixels.
+    let photon_means: Vec<f64> = (0..6)
+        .map(|seed| {
+            let mut s = settings("photon", 32, 32, 64, &[("photons", "8192")]);
+            s.seed = seed;
+            let film = render(&scene, s).0;
+            assert_all_finite(&film.snapshot(0));
+            floor_only(&film).0[0]
+        })
+        .collect();
+    let n = photon_means.len() as f64;
+    let m = photon_means.iter().sum::<f64>() / n;
+    let se = (photon_means.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt();
+    let (l, l_se) = (floor_only(&light).0[0], floor_only(&light).1[0]);
+    println!("photon floor {m:.5} ± {se:.5}, light {l:.5} ± {l_se:.5}");
+    assert!(
+        (m - l).abs() < 4.5 * (se * se + l_se * l_se).sqrt() + 0.02 * l,
+        "photon vs light on the floor: {m} vs {l}"
+    );
+    // Every path here is light, glass, one diffuse floor point, camera (the floor sees no other
+    // floor point): a VPL needs a second diffuse vertex and the shadow ray to the lamp meets
+    // the glass, so instant radiosity renders it black, as the path tracer does.
+    let vpl = clean(&scene, "vpl", &[], 32, 32, 4).snapshot(0);
+    assert!(
+        vpl.pixels.iter().all(|p| *p == Color::ZERO),
+        "vpl renders light that reached the floor only through glass"
+    );
 }
 
 /// A light facing away from everything (the Cornell box's ceiling light lifted above the

@@ -18,10 +18,28 @@ use bidirlab::converge::BuiltinReference;
 use bidirlab::film::Film;
 use bidirlab::image_io::read_image;
 use bidirlab::scene::builtin::BUILTIN_SCENES;
-use common::blocks::{blocks, compare, estimated_pixel_noise, film_blocks, BlockImage, Mask};
+use common::blocks::{
+    batch_blocks, blocks, compare, estimated_pixel_noise, film_blocks, BlockImage, Mask,
+};
 use common::*;
 use std::sync::Arc;
 use std::time::Instant;
+
+/// `vpl`'s VPLs a pass in these tests: fewer than its default, for more passes (independent
+/// VPL sets) in the same time.
+const VPLS: &[(&str, &str)] = &[("vpls", "64")];
+/// `photon`'s photons a pass in these tests: 16 per pixel, for estimates that are not dots at
+/// the default radius.
+const PHOTONS: &[(&str, &str)] = &[("photons", "65536")];
+/// On veach-mis, direct light by light and BSDF samples (as `mis`), photons for the rest: the
+/// density estimate of a light's reflection in a plate of roughness 0.005 to 0.1 is ruled by
+/// the rare photons that arrive inside the lobe, far too heavy-tailed to judge at a test's
+/// budget (that is why Jensen takes direct light from the lights).
+const PHOTONS_NEE: &[(&str, &str)] = &[("photons", "65536"), ("direct", "nee")];
+/// On the door, a radius of 2 mm: at the default (0.003 × the scene's radius, 1.6 cm) the
+/// door slab's brightly lit edges leak onto the wall beside them, the disc search's real
+/// artefact, which `door_photon_leaks_at_the_frame` measures.
+const PHOTONS_SMALL: &[(&str, &str)] = &[("photons", "65536"), ("radius", "0.002")];
 
 /// Render size; the references are 256×256.
 const SIZE: u32 = 64;
@@ -35,7 +53,6 @@ struct Reference {
     blocks: BlockImage,
     /// The render-size mask (None: every pixel).
     mask: Mask,
-    block: u32,
 }
 
 /// The render pixels compared for `scene`: those its shipped mask keeps (a render pixel where
@@ -82,21 +99,28 @@ impl Reference {
         Reference {
             blocks: blocks(&r, Some(&noise), block * SCALE, &Some(full_mask)),
             mask: Some(compared.to_vec()),
-            block,
         }
     }
 }
 
-/// Renders `name` with `params` at `spp`, and checks that no sample was dropped and no pixel
-/// is NaN, infinite or negative.
+/// The seed of a render that names none.
+fn default_seed() -> u64 {
+    bidirlab::session::RenderSettings::new("mis", 1, 1).seed
+}
+
+/// Renders `name` with `params` at `spp` from `seed`, and checks that no sample was dropped and
+/// no pixel is NaN, infinite or negative.
 fn clean(
     scene: &Arc<bidirlab::scene::Scene>,
     name: &str,
     params: &[(&str, &str)],
     spp: u64,
+    seed: u64,
 ) -> Arc<Film> {
     let t0 = Instant::now();
-    let (film, stats) = render(scene, settings(name, SIZE, SIZE, spp, params));
+    let mut s = settings(name, SIZE, SIZE, spp, params);
+    s.seed = seed;
+    let (film, stats) = render(scene, s);
     println!(
         "{} {name} {params:?}: {spp} spp in {:.1} s",
         scene.name,
@@ -148,10 +172,31 @@ fn block_relative_bias(ours: &BlockImage, reference: &BlockImage) -> ([f64; 3], 
 /// mean within 4.5 of its standard errors, the blocks' mean relative difference
 /// ([`block_relative_bias`]) within 4.5 of its standard errors, and those small enough to see a
 /// `power` bias.
-fn assert_agrees(label: &str, film: &Film, reference: &Reference, max_z: f64, power: f64) {
-    let ours = film_blocks(film, reference.block, &reference.mask);
-    let c = compare(&ours, &reference.blocks, 0.01);
-    let (bias, se) = block_relative_bias(&ours, &reference.blocks);
+fn assert_agrees(label: &str, ours: &Ours, reference: &Reference, max_z: f64, power: f64) {
+    let (each, ours) = (&ours.each, &ours.blocks);
+    let c = compare(ours, &reference.blocks, 0.01);
+    let (mut bias, mut se) = block_relative_bias(ours, &reference.blocks);
+    if each.len() > 1 {
+        // Blocks err together across the image too (one pass's VPLs or photons light all of
+        // them): the blocks' mean relative difference and its error come from the renders'
+        // spread, with the reference's own noise (the first term with ours exact) added.
+        let exact_ours = BlockImage {
+            var: vec![[0.0; 3]; ours.var.len()],
+            ..ours.clone()
+        };
+        let (_, reference_se) = block_relative_bias(&exact_ours, &reference.blocks);
+        let biases: Vec<[f64; 3]> = each
+            .iter()
+            .map(|e| block_relative_bias(e, &reference.blocks).0)
+            .collect();
+        let n = biases.len() as f64;
+        for ch in 0..3 {
+            let m = biases.iter().map(|b| b[ch]).sum::<f64>() / n;
+            let spread = biases.iter().map(|b| (b[ch] - m).powi(2)).sum::<f64>() / (n - 1.0);
+            bias[ch] = m;
+            se[ch] = (spread / n + reference_se[ch].powi(2)).sqrt();
+        }
+    }
     let (bx, by, ch) = c.worst_block;
     let b = (by * ours.blocks_x + bx) as usize;
     println!(
@@ -209,6 +254,10 @@ struct Run {
     spp: u64,
     block: u32,
     power: f64,
+    /// Independent renders (seeds) the spp are split into, whose spread gives the blocks'
+    /// errors; 1: one render, its pixels' own variances.
+    renders: u32,
+    params: &'static [(&'static str, &'static str)],
 }
 
 const fn run(name: &'static str, spp: u64, block: u32) -> Run {
@@ -217,6 +266,52 @@ const fn run(name: &'static str, spp: u64, block: u32) -> Run {
         spp,
         block,
         power: POWER,
+        renders: 1,
+        params: &[],
+    }
+}
+
+/// A method whose pixels share a pass's light-path products (its VPLs, its photon map): the
+/// pixels of a block err together, so the blocks' errors come from the spread of `renders`
+/// independent renders ([`batch_blocks`]), not from the pixels' variances.
+const fn shared_run(
+    name: &'static str,
+    spp: u64,
+    block: u32,
+    renders: u32,
+    params: &'static [(&'static str, &'static str)],
+    power: f64,
+) -> Run {
+    Run {
+        name,
+        spp,
+        block,
+        power,
+        renders,
+        params,
+    }
+}
+
+/// A run's block means with their errors, and (from several renders) each render's own.
+struct Ours {
+    blocks: BlockImage,
+    each: Vec<BlockImage>,
+}
+
+/// The block means of a run's renders at `block` pixels, with their errors.
+fn ours_blocks(films: &[Arc<Film>], block: u32, mask: &Mask) -> Ours {
+    match films {
+        [film] => Ours {
+            blocks: film_blocks(film, block, mask),
+            each: vec![],
+        },
+        _ => Ours {
+            blocks: batch_blocks(films, block, mask),
+            each: films
+                .iter()
+                .map(|f| blocks(&f.snapshot(0), None, block, mask))
+                .collect(),
+        },
     }
 }
 
@@ -228,6 +323,8 @@ const fn weak_run(name: &'static str, spp: u64, block: u32, power: f64) -> Run {
         spp,
         block,
         power,
+        renders: 1,
+        params: &[],
     }
 }
 
@@ -239,20 +336,31 @@ fn every_integrator(
     file: &str,
     table: &[Run],
     max_z: f64,
-    mut special: impl FnMut(&str, &Arc<Film>, &[bool]) -> bool,
+    mut special: impl FnMut(&str, &[Arc<Film>], &[bool]) -> bool,
 ) {
     let scene = builtin(scene_name);
     let compared = compared_pixels(&scene, scene_name);
     for info in bidirlab::integrators::registry() {
+        // BIDIRLAB_TEST_ONLY=vpl,photon runs only those (while tuning a new integrator's line).
+        let only = std::env::var("BIDIRLAB_TEST_ONLY");
+        if only.is_ok_and(|o| !o.split(',').any(|n| n == info.name)) {
+            continue;
+        }
         let r = table
             .iter()
             .find(|r| r.name == info.name)
             .unwrap_or_else(|| panic!("{scene_name}: no line for integrator {}", info.name));
-        let film = clean(&scene, info.name, &[], r.spp);
-        if !special(info.name, &film, &compared) {
+        let films: Vec<Arc<Film>> = (0..r.renders as u64)
+            .map(|k| {
+                let spp = r.spp / r.renders as u64;
+                clean(&scene, info.name, r.params, spp, default_seed() + k)
+            })
+            .collect();
+        if !special(info.name, &films, &compared) {
             let reference = Reference::new(file, &compared, r.block);
             let label = format!("{scene_name} {}", info.name);
-            assert_agrees(&label, &film, &reference, max_z, r.power);
+            let ours = ours_blocks(&films, r.block, &reference.mask);
+            assert_agrees(&label, &ours, &reference, max_z, r.power);
         }
     }
 }
@@ -264,7 +372,9 @@ fn every_integrator(
 /// blocks (four times the samples per block of the others' 8×8), enough for their rare bright
 /// paths to be in the sample variance, and at this budget see a 12% and a 25% bias (measured
 /// standard errors of the blocks' mean 2.1% and 5.0%; 5% would take them minutes). Light
-/// tracing's sharp-plate highlights are heavy-tailed too: 10% at 1 024 spp.
+/// tracing's sharp-plate highlights are heavy-tailed too: 10% at 1 024 spp. `vpl` and
+/// `photon` (direct light by NEE and MIS, see `PHOTONS_NEE`) are judged on the spread of 16
+/// renders each: they see 6% and 10% (standard errors 1.1% and 1.8%).
 #[test]
 fn veach_mis_every_integrator_agrees() {
     let table = [
@@ -274,6 +384,8 @@ fn veach_mis_every_integrator_agrees() {
         weak_run("light", 1024, 8, 0.1),
         run("bdpt", 512, 8),
         run("vcm", 512, 8),
+        shared_run("vpl", 1024, 16, 16, VPLS, 0.06),
+        shared_run("photon", 512, 16, 16, PHOTONS_NEE, 0.1),
     ];
     every_integrator(
         "veach-mis",
@@ -296,6 +408,8 @@ fn glossy_corner_every_integrator_agrees() {
         weak_run("light", 128, 8, 0.08),
         run("bdpt", 64, 8),
         run("vcm", 64, 8),
+        shared_run("vpl", 256, 16, 16, VPLS, 0.06),
+        shared_run("photon", 256, 16, 16, PHOTONS, POWER),
     ];
     every_integrator(
         "glossy-corner",
@@ -310,7 +424,8 @@ fn glossy_corner_every_integrator_agrees() {
 /// it by chance, so their noise is heavy-tailed: 16×16-pixel blocks (48 block-channels) with
 /// enough samples each that the sample variance has seen the rare paths (`naive`, which must
 /// also hit the light after them, sees a 6% bias at 6 144 spp: standard error 1.1%); light
-/// paths cross the gap easily.
+/// paths cross the gap easily. Few of `vpl`'s VPLs land in the dark room (64 light paths a
+/// pass here), so at 256 spp it can only see a 17% bias (measured standard error 3.7%).
 #[test]
 fn door_every_integrator_agrees() {
     let table = [
@@ -320,8 +435,43 @@ fn door_every_integrator_agrees() {
         run("light", 512, 16),
         run("bdpt", 128, 16),
         run("vcm", 128, 16),
+        shared_run("vpl", 256, 16, 16, VPLS, 0.17),
+        shared_run("photon", 512, 16, 16, PHOTONS_SMALL, 0.2),
     ];
     every_integrator("door", "tests/data/door.exr", &table, 5.0, |_, _, _| false);
+}
+
+/// Photon mapping's disc search at the default radius (0.003 × the scene's bounding radius,
+/// about 1 cm here) takes photons from every surface within reach: beside the door slab's
+/// edges, which the lit room lights directly, the wall and the slab's faces gather the edges'
+/// photons as if they had landed on them. The frame glows (measured +11% on the image's block
+/// means at 64×64), and at a 2 mm radius the glow is gone (the run above agrees).
+#[test]
+fn door_photon_leaks_at_the_frame() {
+    let scene = builtin("door");
+    let compared = compared_pixels(&scene, "door");
+    let reference = Reference::new("tests/data/door.exr", &compared, 16);
+    let films: Vec<Arc<Film>> = (0..8)
+        .map(|k| clean(&scene, "photon", PHOTONS, 16, default_seed() + k))
+        .collect();
+    let ours = ours_blocks(&films, 16, &reference.mask);
+    let each: Vec<f64> = ours
+        .each
+        .iter()
+        .map(|e| block_relative_bias(e, &reference.blocks).0[1])
+        .collect();
+    let n = each.len() as f64;
+    let bias = each.iter().sum::<f64>() / n;
+    let se = (each.iter().map(|b| (b - bias).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt();
+    println!(
+        "door photon at the default radius: block bias {:+.2}% (se {:.2}%)",
+        100.0 * bias,
+        100.0 * se
+    );
+    assert!(
+        bias > 0.04 && bias > 4.5 * se,
+        "the frame's leak: {bias} (se {se})"
+    );
 }
 
 /// The lamp: a point light over a table with a glass sphere and a mirror ring. On the
@@ -331,7 +481,9 @@ fn door_every_integrator_agrees() {
 /// path hits a delta light, and a shadow ray cannot follow a refraction or a mirror
 /// reflection. So `nee` and `mis` agree with `lamp-caustic-path.exr` (Mitsuba's path tracer,
 /// the same limit) and are far below the full reference where the caustics fall; `naive`,
-/// which only finds light by hitting an emitter, renders nothing at all. BDPT's and VCM's
+/// which only finds light by hitting an emitter, renders nothing at all. `vpl` misses the
+/// caustics too (its direct light is NEE's) and is held to that alone (see below). `photon`
+/// renders everything, the caustics seen through the glass included. BDPT's and VCM's
 /// connections into the glass sphere's focus are heavy-tailed in red (the table's colour):
 /// they see a 7% bias at 256 spp (standard error 1.2%).
 #[test]
@@ -345,61 +497,80 @@ fn lamp_caustic_light_paths_render_the_caustics_and_camera_paths_miss_them() {
         run("light", 1024, 8),
         weak_run("bdpt", 256, 8, 0.07),
         weak_run("vcm", 256, 8, 0.07),
+        shared_run("vpl", 256, 16, 16, VPLS, POWER),
+        shared_run("photon", 256, 16, 16, PHOTONS, POWER),
     ];
     let mut camera_paths = 0;
-    every_integrator("lamp-caustic", FULL, &table, 5.5, |name, film, compared| {
-        match name {
-            "naive" => {
-                // Every light is a delta light: nothing for BSDF sampling to hit.
-                let img = film.snapshot(0);
-                assert!(
-                    img.pixels.iter().all(|p| *p == glam::Vec3::ZERO),
-                    "naive renders a point light's scene black"
-                );
-                true
-            }
-            "nee" | "mis" => {
-                camera_paths += 1;
-                let (full, path_only) = (
-                    Reference::new(FULL, compared, 8),
-                    Reference::new(PATH, compared, 8),
-                );
-                let label = format!("lamp-caustic {name} (camera paths only)");
-                assert_agrees(&label, film, &path_only, 5.5, POWER);
-                // The caustic blocks: where the full reference exceeds the camera-path one by
-                // more than 10% and by 10 standard errors (the two references' and this
-                // render's together: blocks where this render can tell them apart). There the
-                // render must be below the full reference by 5 standard errors.
-                let ours = film_blocks(film, 8, &full.mask);
-                let mut caustic = 0;
-                for b in 0..ours.mean.len() {
-                    for c in 0..3 {
-                        let (f, p) = (full.blocks.mean[b][c], path_only.blocks.mean[b][c]);
-                        let sd_all =
-                            (full.blocks.var[b][c] + path_only.blocks.var[b][c] + ours.var[b][c])
+    every_integrator(
+        "lamp-caustic",
+        FULL,
+        &table,
+        5.5,
+        |name, films, compared| {
+            match name {
+                "naive" => {
+                    // Every light is a delta light: nothing for BSDF sampling to hit.
+                    let img = films[0].snapshot(0);
+                    assert!(
+                        img.pixels.iter().all(|p| *p == glam::Vec3::ZERO),
+                        "naive renders a point light's scene black"
+                    );
+                    true
+                }
+                "nee" | "mis" | "vpl" => {
+                    camera_paths += 1;
+                    let (full, path_only) = (
+                        Reference::new(FULL, compared, 8),
+                        Reference::new(PATH, compared, 8),
+                    );
+                    let label = format!("lamp-caustic {name} (camera paths only)");
+                    let ours = ours_blocks(films, 8, &path_only.mask);
+                    // `vpl` renders a different set of paths from the path tracer's: its
+                    // direct light is next event estimation's, which cannot see the caustic
+                    // (L S D E), and its connections to VPLs cannot pass the glass or the ring
+                    // (it lacks L D S D E, which BSDF sampling finds: 1% of the image), while a
+                    // VPL left on the table by light through the glass lights other points
+                    // (L S D D E, which the path tracer lacks). So it is held only to what it
+                    // must miss, the caustics, below.
+                    if name != "vpl" {
+                        assert_agrees(&label, &ours, &path_only, 5.5, POWER);
+                    }
+                    // The caustic blocks: where the full reference exceeds the camera-path one by
+                    // more than 10% and by 10 standard errors (the two references' and this
+                    // render's together: blocks where this render can tell them apart). There the
+                    // render must be below the full reference by 5 standard errors.
+                    let ours = ours_blocks(films, 8, &full.mask).blocks;
+                    let mut caustic = 0;
+                    for b in 0..ours.mean.len() {
+                        for c in 0..3 {
+                            let (f, p) = (full.blocks.mean[b][c], path_only.blocks.mean[b][c]);
+                            let sd_all = (full.blocks.var[b][c]
+                                + path_only.blocks.var[b][c]
+                                + ours.var[b][c])
                                 .sqrt();
-                        if ours.kept[b] == 0 || !(f - p > 0.1 * f && f - p > 10.0 * sd_all) {
-                            continue;
-                        }
-                        caustic += 1;
-                        let o = ours.mean[b][c];
-                        let sd = (ours.var[b][c] + full.blocks.var[b][c]).sqrt();
-                        assert!(
+                            if ours.kept[b] == 0 || !(f - p > 0.1 * f && f - p > 10.0 * sd_all) {
+                                continue;
+                            }
+                            caustic += 1;
+                            let o = ours.mean[b][c];
+                            let sd = (ours.var[b][c] + full.blocks.var[b][c]).sqrt();
+                            assert!(
                             f - o > 5.0 * sd,
                             "{name}: caustic block {b} channel {c}: {o} is not significantly below {f} (sd {sd})"
                         );
+                        }
                     }
+                    println!(
+                        "{label}: below the full reference in all {caustic} caustic block-channels"
+                    );
+                    assert!(caustic >= 6, "the references show the caustics ({caustic})");
+                    true
                 }
-                println!(
-                    "{label}: below the full reference in all {caustic} caustic block-channels"
-                );
-                assert!(caustic >= 6, "the references show the caustics ({caustic})");
-                true
+                _ => false,
             }
-            _ => false,
-        }
-    });
-    assert_eq!(camera_paths, 2);
+        },
+    );
+    assert_eq!(camera_paths, 3);
 }
 
 /// Every scene file in assets/ loads, is a built-in scene with its purpose, and has a shipped

@@ -435,3 +435,145 @@ fn fixed_radius_bias_grows_as_r_along_an_edge() {
         );
     }
 }
+
+/// `vpl` at its extremes, in the emissive furnace where the answer E is exact: one VPL per
+/// pass and 10⁶ (occlusion off, which inside a convex sphere changes nothing and keeps the
+/// million shadow rays per pixel out of the test) both land on E; a clamp of 10⁻⁹ removes
+/// all indirect light (G = 1/4 everywhere, so each VPL keeps 4·10⁻⁹ of itself: the image is
+/// the direct part D), and compensation restores E from BSDF-sampled paths alone.
+#[test]
+fn vpl_extremes_in_the_furnace() {
+    let furnace = Furnace::Emissive;
+    let scene = Arc::new(furnace.scene().0);
+    let (e, direct) = (furnace.expected(64), furnace.expected(2));
+    for (label, params, size, spp, seeds, expected) in [
+        ("one VPL a pass", vec![("vpls", "1")], 16, 64, 8, e),
+        (
+            "a million VPLs a pass",
+            vec![("vpls", "1000000"), ("occlusion", "off")],
+            4,
+            1,
+            3,
+            e,
+        ),
+        ("clamp 1e-9", vec![("clamp", "1e-9")], 16, 4, 8, direct),
+        (
+            "clamp 1e-9 compensated",
+            vec![("clamp", "1e-9"), ("compensate", "on")],
+            16,
+            16,
+            8,
+            e,
+        ),
+    ] {
+        let (m, se) = seeded_mean(&scene, "vpl", &params, size, spp, seeds);
+        let tol = 5.5 * se + 0.01 * (e - direct);
+        println!("vpl {label}: {m:.5} ± {se:.5} vs {expected:.5}");
+        assert!(
+            (m - expected).abs() <= tol,
+            "vpl {label}: {m} vs {expected} (tolerance {tol:.2e})"
+        );
+        assert!(se < 0.05 * e, "vpl {label}: too noisy to tell ({se})");
+    }
+}
+
+/// `photon` at its extremes in the emissive furnace (emission Le = 0.5 seen directly, exact
+/// answer E): inside the sphere the disc of any radius r below the diameter covers exactly
+/// πr² of surface, so every radius, kernel and schedule is unbiased there and lands on E:
+/// `alpha` 0.01 and 0.99, one photon a pass, 10⁷ photons a pass. A radius far larger than
+/// the scene (100 m around a unit sphere) spreads the photons' power over π·10⁴ m²: the
+/// reflected light vanishes and the image is the emission seen directly, Le. At r = 10⁻⁷ a
+/// pixel's gather point almost never has a photon within reach: sparse dots of huge but
+/// finite value. `knn` 1 and above the photon count are finite and non-negative.
+#[test]
+fn photon_extremes_in_the_furnace() {
+    let furnace = Furnace::Emissive;
+    let scene = Arc::new(furnace.scene().0);
+    let (e, seen) = (furnace.expected(64), furnace.expected(1));
+    let fixed = |extra: &[(&'static str, &'static str)]| -> Vec<(&'static str, &'static str)> {
+        [("radius", "0.05"), ("photons", "4096")]
+            .into_iter()
+            .chain(extra.iter().copied())
+            .collect()
+    };
+    for (label, params, size, spp, seeds, expected, allowance) in [
+        (
+            "alpha 0.01",
+            fixed(&[("alpha", "0.01")]),
+            16,
+            16,
+            6,
+            e,
+            0.01,
+        ),
+        (
+            "alpha 0.99",
+            fixed(&[("alpha", "0.99")]),
+            16,
+            16,
+            6,
+            e,
+            0.01,
+        ),
+        (
+            "one photon a pass",
+            vec![("radius", "0.3"), ("alpha", "1"), ("photons", "1")],
+            16,
+            256,
+            8,
+            e,
+            0.01,
+        ),
+        (
+            "10^7 photons a pass",
+            vec![("radius", "0.01"), ("alpha", "1"), ("photons", "10000000")],
+            4,
+            1,
+            2,
+            e,
+            0.01,
+        ),
+        (
+            "radius 100",
+            vec![("radius", "100"), ("alpha", "1"), ("photons", "4096")],
+            8,
+            2,
+            2,
+            seen,
+            1e-3,
+        ),
+    ] {
+        let (m, se) = seeded_mean(&scene, "photon", &params, size, spp, seeds);
+        let tol = 5.5 * se + allowance * e;
+        println!("photon {label}: {m:.5} ± {se:.5} vs {expected:.5}");
+        assert!(
+            (m - expected).abs() <= tol,
+            "photon {label}: {m} vs {expected} (tolerance {tol:.2e})"
+        );
+        assert!(se < 0.05 * e, "photon {label}: too noisy to tell ({se})");
+    }
+    let box_scene = builtin("cornell-box");
+    let dots = {
+        let mut s = settings("photon", 32, 32, 4, &[("radius", "1e-7"), ("alpha", "1")]);
+        s.seed = 1;
+        let (film, stats) = render(&box_scene, s);
+        assert_eq!(stats.dropped, 0);
+        film.snapshot(0)
+    };
+    assert_all_finite(&dots);
+    let black = dots
+        .pixels
+        .iter()
+        .filter(|p| **p == bidirlab::Color::ZERO)
+        .count();
+    println!("radius 1e-7: {black} of 1024 pixels black");
+    assert!(black > 1024 * 9 / 10, "{black} of 1024 pixels black");
+    for knn in ["1", "100000"] {
+        let p = [("knn", knn), ("photons", "2048")];
+        let (film, stats) = render(&box_scene, settings("photon", 16, 16, 4, &p));
+        assert_eq!(stats.dropped, 0);
+        let img = film.snapshot(0);
+        assert_all_finite(&img);
+        assert!(img.mean().min_element() > 0.0, "knn {knn}: {}", img.mean());
+    }
+}

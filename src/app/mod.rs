@@ -527,6 +527,7 @@ impl ViewerApp {
             moving: self.renderer.is_moving(),
             frame: self.frame.as_deref(),
             scene_size: self.scene_default(),
+            scene_radius: self.renderer.scene().bounding_sphere().1,
             loading: self.loading.is_some(),
             frame_ms: self.clock.median_ms(),
         };

@@ -23,6 +23,8 @@ pub struct Info<'a> {
     pub moving: bool,
     pub frame: Option<&'a Frame>,
     pub scene_size: (u32, u32),
+    /// The scene's bounding-sphere radius: lengths such as a merge radius are shown against it.
+    pub scene_radius: f32,
     pub loading: bool,
     pub frame_ms: f32,
 }
@@ -187,7 +189,12 @@ pub fn side_panel(ui: &mut egui::Ui, state: &mut ViewerState, info: &Info) {
 }
 
 /// An integrator combo box and its parameters, generated from the declaration.
-fn integrator_editor(ui: &mut egui::Ui, label: &str, choice: &mut IntegratorChoice) {
+fn integrator_editor(
+    ui: &mut egui::Ui,
+    label: &str,
+    choice: &mut IntegratorChoice,
+    scene_radius: f32,
+) {
     let mut name = choice.name.clone();
     egui::ComboBox::from_label(label)
         .selected_text(&name)
@@ -209,6 +216,23 @@ fn integrator_editor(ui: &mut egui::Ui, label: &str, choice: &mut IntegratorChoi
         let new = ui
             .push_id(id.with(spec.name), |ui| param_widget(ui, &spec, &old))
             .inner;
+        if matches!(spec.name, "radius" | "caustic_map") {
+            // A world-space radius means little without the scene's scale beside it.
+            let r: f32 = new.parse().unwrap_or(0.0);
+            ui.weak(if r > 0.0 {
+                format!(
+                    "= {:.2e} × the scene's radius ({scene_radius:.3})",
+                    r / scene_radius
+                )
+            } else if spec.name == "radius" {
+                format!(
+                    "0: 0.003 × the scene's radius = {:.4}",
+                    0.003 * scene_radius
+                )
+            } else {
+                "0: off".to_string()
+            });
+        }
         if new != old && spec.validate(&new).is_ok() {
             choice.set(spec.name, new);
         }
@@ -245,11 +269,14 @@ fn param_widget(ui: &mut egui::Ui, spec: &ParamSpec, value: &str) -> String {
         }
         ParamKind::Float { min, max } => {
             let mut v: f64 = value.parse().unwrap_or(*min);
-            let log = *min > 0.0 && *max / *min >= 100.0;
+            // Wide ranges (a radius in [0, 10⁶] m, a clamp in [0, 10⁹]) need a log slider to
+            // reach the small values people use; from zero it starts at 10⁻⁶.
+            let log = *max / min.max(1e-6) >= 100.0;
             ui.add(
                 egui::Slider::new(&mut v, *min..=*max)
                     .text(spec.name)
-                    .logarithmic(log),
+                    .logarithmic(log)
+                    .smallest_positive(1e-6),
             )
             .on_hover_text(help);
             // Round-trip exactly what the slider holds.
@@ -299,7 +326,12 @@ fn param_widget(ui: &mut egui::Ui, spec: &ParamSpec, value: &str) -> String {
 }
 
 fn render_section(ui: &mut egui::Ui, state: &mut ViewerState, info: &Info) {
-    integrator_editor(ui, "integrator", &mut state.persisted.integrator);
+    integrator_editor(
+        ui,
+        "integrator",
+        &mut state.persisted.integrator,
+        info.scene_radius,
+    );
     ui.separator();
     let mut own = state.persisted.size.is_none();
     ui.checkbox(
@@ -464,7 +496,12 @@ fn compare_section(ui: &mut egui::Ui, state: &mut ViewerState, info: &Info) {
         return;
     }
     ui.label("B:");
-    integrator_editor(ui, "B integrator", &mut state.persisted.compare_b);
+    integrator_editor(
+        ui,
+        "B integrator",
+        &mut state.persisted.compare_b,
+        info.scene_radius,
+    );
     ui.horizontal(|ui| {
         ui.radio_value(
             &mut state.persisted.compare_view,

@@ -3,7 +3,7 @@
 //! and, side by side in the same run, Mitsuba 3 (`path` and `ptracer`) and SmallVCM.
 
 use bidirlab::bench::{
-    height_field, measure_integrator, median, random_rays, run_measured, trace_rate,
+    height_field, measure_integrator, median, photon_lookup, random_rays, run_measured, trace_rate,
 };
 use bidirlab::scene::builtin;
 use std::path::{Path, PathBuf};
@@ -38,6 +38,7 @@ pub fn bench(o: &BenchOptions) -> Result<(), String> {
         o.repeats
     );
     acceleration(o, threads)?;
+    photon_lookups();
     let scenes = if o.scenes.is_empty() {
         vec!["cornell-box".to_string()]
     } else {
@@ -53,6 +54,44 @@ pub fn bench(o: &BenchOptions) -> Result<(), String> {
         smallvcm(o, binary, threads)?;
     }
     Ok(())
+}
+
+/// The photon lookups side by side: the hash grid (fixed radius; `vcm` and `photon`'s
+/// default) against the k-d tree (which also answers `photon`'s k-nearest queries).
+fn photon_lookups() {
+    println!(
+        "\nphoton lookup (1 thread, 10^6 gather points on a cube's faces, radius finding 16 \
+         photons on average):"
+    );
+    println!(
+        "  {:>10} {:>9} {:>12} {:>12} {:>11} {:>11} {:>11} {:>9} {:>9}",
+        "photons",
+        "radius",
+        "grid build",
+        "kd build",
+        "grid q/s",
+        "kd q/s",
+        "kd 16-NN/s",
+        "grid MiB",
+        "kd MiB"
+    );
+    for n in [100_000, 1_000_000, 10_000_000] {
+        let f = photon_lookup(n, 1_000_000);
+        let mib = |b: usize| b as f64 / (1 << 20) as f64;
+        println!(
+            "  {:>10} {:>9.2e} {:>10.3} s {:>10.3} s {:>10.2}M {:>10.2}M {:>10.2}M {:>9.1} {:>9.1}   ({:.1} found a query)",
+            f.points,
+            f.radius,
+            f.grid_build_s,
+            f.kd_build_s,
+            f.grid_queries_per_s / 1e6,
+            f.kd_queries_per_s / 1e6,
+            f.kd_knn_per_s / 1e6,
+            mib(f.grid_bytes),
+            mib(f.kd_bytes),
+            f.found_per_query
+        );
+    }
 }
 
 fn acceleration(o: &BenchOptions, threads: usize) -> Result<(), String> {

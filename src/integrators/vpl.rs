@@ -62,9 +62,12 @@ pub static INFO: IntegratorInfo = IntegratorInfo {
         });
         p.push(ParamSpec {
             name: "vpl_depth",
-            kind: ParamKind::Int { min: 1, max: 1000 },
-            default: "16",
-            help: "VPLs at most this many segments from the light (1: one-bounce indirect light only)",
+            kind: ParamKind::Int {
+                min: 1,
+                max: 100_000,
+            },
+            default: "64",
+            help: "VPLs at most this many segments from the light (1: one-bounce indirect light only; default: as deep as max_depth allows)",
         });
         p.push(ParamSpec {
             name: "clamp",

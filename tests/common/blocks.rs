@@ -180,3 +180,37 @@ pub fn film_blocks(film: &Film, block: u32, mask: &Mask) -> BlockImage {
         mask,
     )
 }
+
+/// Block means of independent renders of one configuration (different seeds), with each
+/// block's variance of the mean taken from the spread of the renders' block means. For the
+/// methods whose pixels share light-path products within a pass (a pass's VPLs or photon map
+/// light every pixel), pixel errors are correlated across a block, so the per-pixel variance
+/// of [`film_blocks`] would understate a block's error; independent renders do not.
+pub fn batch_blocks(films: &[std::sync::Arc<Film>], block: u32, mask: &Mask) -> BlockImage {
+    assert!(films.len() >= 2, "a spread needs two renders or more");
+    let each: Vec<BlockImage> = films
+        .iter()
+        .map(|f| blocks(&f.snapshot(0), None, block, mask))
+        .collect();
+    let n = each.len() as f64;
+    let mut out = BlockImage {
+        blocks_x: each[0].blocks_x,
+        blocks_y: each[0].blocks_y,
+        mean: vec![[0.0; 3]; each[0].mean.len()],
+        var: vec![[0.0; 3]; each[0].mean.len()],
+        kept: each[0].kept.clone(),
+    };
+    for b in 0..out.mean.len() {
+        for c in 0..3 {
+            let mean = each.iter().map(|e| e.mean[b][c]).sum::<f64>() / n;
+            let spread = each
+                .iter()
+                .map(|e| (e.mean[b][c] - mean).powi(2))
+                .sum::<f64>()
+                / (n - 1.0);
+            out.mean[b][c] = mean;
+            out.var[b][c] = spread / n;
+        }
+    }
+    out
+}
