@@ -185,7 +185,10 @@ impl ViewerApp {
             }
             None => false,
         };
-        let bench = opts.bench.clone().map(bench::Bench::new);
+        let bench = opts
+            .bench
+            .clone()
+            .map(|out| bench::Bench::new(out, cc.egui_ctx.clone()));
         cc.egui_ctx
             .send_viewport_cmd(egui::ViewportCommand::Title(format!(
                 "bidirlab — {}",
@@ -556,7 +559,9 @@ impl ViewerApp {
             if b.done() {
                 ctx.send_viewport_cmd(egui::ViewportCommand::Close);
             }
-            ctx.request_repaint();
+            if b.wants_every_frame() {
+                ctx.request_repaint();
+            }
         }
         for a in std::mem::take(&mut self.state.actions) {
             self.apply(a);
