@@ -352,6 +352,10 @@ impl Bench {
     /// its own pace would otherwise wait for the next image), and no frame interval spans
     /// two phases.
     fn to(&mut self, phase: Phase, now: Instant) {
+        eprintln!(
+            "bench: {:.1} s: {phase:?}",
+            now.duration_since(self.epoch).as_secs_f64()
+        );
         self.phase = phase;
         self.since = now;
         self.last = None;

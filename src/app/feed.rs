@@ -15,6 +15,20 @@ use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+/// How long the display waits between images of a render that only refines: ten a second in
+/// the first second, when the picture changes most, easing to 2.5 a second from the fourth
+/// on. Every image costs the render CPU (on software Vulkan a frame of the window is about
+/// 40 ms of it), and past the first seconds one more sample per pixel changes the picture
+/// less than a person can follow at this rate. A moved camera, a new run or any other change
+/// of what is shown is not held back by this: the feed shows it at once.
+pub fn refresh_interval(age: Duration) -> Duration {
+    let t = age.as_secs_f64();
+    Duration::from_secs_f64((0.1 + 0.1 * (t - 1.0).max(0.0)).min(0.4))
+}
+
+/// How soon the feed looks again when the film had nothing new (no band finished a pass).
+const RECHECK: Duration = Duration::from_millis(30);
+
 /// A film and the run it belongs to.
 #[derive(Clone)]
 pub struct Source {
@@ -284,6 +298,18 @@ struct Worker {
     /// Set when the UI hands over a job of another shape: a full-size snapshot in progress is
     /// abandoned then (it took up to 100 ms on a busy machine, and a moved view waited for it).
     superseded: Arc<AtomicBool>,
+    /// What the last full-render image showed: a frame with the same is not made again.
+    shown: Option<Shown>,
+}
+
+/// The runs, band passes and layout behind an image: equal means the same picture.
+#[derive(Clone, Debug, PartialEq)]
+struct Shown {
+    run: u64,
+    passes: Vec<u64>,
+    b: Option<(u64, Vec<u64>)>,
+    layers: Layers,
+    size: (u32, u32),
 }
 
 fn grid_cols(n: usize) -> u32 {
@@ -338,6 +364,18 @@ impl Worker {
         }
         let main = job.main.as_ref()?;
         let passes = main.film.band_passes();
+        let b_passes = job.b.as_ref().map(|b| (b.run, b.film.band_passes()));
+        let shown = Shown {
+            run: main.run,
+            passes: passes.clone(),
+            b: b_passes.clone(),
+            layers: job.layers.clone(),
+            size: job.size,
+        };
+        // No band finished a pass since the last image: it would show nothing new.
+        if self.shown.as_ref() == Some(&shown) {
+            return None;
+        }
         let spp = passes.iter().copied().min().unwrap_or(0);
         let cache = self.preview_cache.take();
         let filler = cache.as_ref().map(|(_, m)| m).filter(|_| spp == 0);
@@ -361,10 +399,9 @@ impl Worker {
         };
         self.seq += 1;
         let a = Arc::new(pack(&imgs, &layout, self.seq));
-        let (b, run_b, spp_b) = match &job.b {
-            Some(bs) => {
-                let bp = bs.film.band_passes();
-                let img = layer_image(&bs.film, &bp, layers[0], None, &stop)?;
+        let (b, run_b, spp_b) = match (&job.b, &b_passes) {
+            (Some(bs), Some((_, bp))) => {
+                let img = layer_image(&bs.film, bp, layers[0], None, &stop)?;
                 self.seq += 1;
                 (
                     Some(Arc::new(pack(&[img], &GridLayout::single(), self.seq))),
@@ -372,9 +409,10 @@ impl Worker {
                     bp.iter().copied().min().unwrap_or(0),
                 )
             }
-            None => (None, None, 0),
+            _ => (None, None, 0),
         };
         let preview = filler.is_some();
+        self.shown = Some(shown);
         self.preview_cache = cache;
         self.checkpoints(job, &layers, &imgs);
         let (w, h) = (main.film.width, main.film.height);
@@ -401,6 +439,9 @@ impl Worker {
     ) -> Option<Frame> {
         let p = job.preview.as_ref()?;
         let (_, cache) = self.preview_cache.as_ref()?;
+        // The full render's next image must replace this one even if its film is unchanged
+        // (settings changed and changed back before the full render restarted).
+        self.shown = None;
         let imgs: Vec<LayerImage> = layers
             .iter()
             .filter_map(|l| cache.get(l).cloned())
@@ -477,8 +518,12 @@ fn worker(shared: Arc<(Mutex<Shared>, Condvar)>, superseded: Arc<AtomicBool>) {
         last_checkpoint: HashMap::new(),
         pending: Vec::new(),
         superseded,
+        shown: None,
     };
     let mut wait = Duration::from_millis(30);
+    // When the main run now shown started, and when its last image was made.
+    let mut run_seen: Option<(u64, Instant)> = None;
+    let mut last_image = Instant::now();
     loop {
         let job = {
             let mut s = lock(m);
@@ -505,13 +550,26 @@ fn worker(shared: Arc<(Mutex<Shared>, Condvar)>, superseded: Arc<AtomicBool>) {
         let t0 = Instant::now();
         let frame = w.frame(&job);
         let cost = t0.elapsed();
+        if let Some(main) = &job.main {
+            if run_seen.is_none_or(|(run, _)| run != main.run) {
+                run_seen = Some((main.run, t0));
+            }
+        }
+        if frame.is_some() {
+            last_image = t0;
+        }
         // While moving, look for the preview's pass every few milliseconds (the first
-        // updated image is the latency that matters); otherwise snapshot at a rate that
-        // keeps the feed's share of a core small.
+        // updated image is the latency that matters). Otherwise the next image of a refining
+        // render waits for the refresh interval (and for three times what this one cost, so
+        // the feed's own share of a core stays small); when there was nothing new, look again
+        // soon. A changed job wakes the thread at once whatever the wait.
         wait = if job.main.is_none() {
             Duration::from_millis(2)
         } else {
-            (cost * 3).clamp(Duration::from_millis(30), Duration::from_millis(250))
+            let age = run_seen.map_or(Duration::ZERO, |(_, t)| t0.duration_since(t));
+            let due =
+                last_image + refresh_interval(age).max((cost * 3).min(Duration::from_secs(1)));
+            due.saturating_duration_since(Instant::now()).max(RECHECK)
         };
         let mut s = lock(m);
         s.checkpoints.append(&mut w.pending);
@@ -527,6 +585,21 @@ fn worker(shared: Arc<(Mutex<Shared>, Condvar)>, superseded: Arc<AtomicBool>) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Fast while the picture changes most, then a few images a second, never slower.
+    #[test]
+    fn refresh_slows_to_a_few_images_a_second() {
+        let ms = |t: f64| refresh_interval(Duration::from_secs_f64(t)).as_millis();
+        assert_eq!(ms(0.0), 100);
+        assert_eq!(ms(0.9), 100);
+        assert!(
+            ms(1.0) <= ms(2.0) && ms(2.0) <= ms(3.0),
+            "never faster later on"
+        );
+        assert_eq!(ms(2.5), 250);
+        assert_eq!(ms(4.0), 400);
+        assert_eq!(ms(3600.0), 400);
+    }
 
     /// bdpt's (s, t) layers form Veach's pyramid: a row per length, s across; other groups
     /// fill rows of ⌈√n⌉.

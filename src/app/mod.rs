@@ -587,11 +587,15 @@ impl ViewerApp {
         {
             ctx.send_viewport_cmd(egui::ViewportCommand::Close);
         }
-        // New images wake the UI through the feed; these keep the clocks going between them.
+        // New images wake the UI through the feed, at the pace of `feed::refresh_interval`
+        // while a render only refines: on software rasterisers every frame is CPU taken from
+        // the render. Input wakes it at once. While moving or loading, look every few
+        // milliseconds; while rendering, once a second at least, so the statistics and the end
+        // of a limited render show even when no image comes.
         if self.renderer.is_moving() || self.loading.is_some() {
             ctx.request_repaint_after(Duration::from_millis(8));
         } else if !self.state.paused && !self.renderer.stats().finished {
-            ctx.request_repaint_after(Duration::from_millis(250));
+            ctx.request_repaint_after(Duration::from_secs(1));
         }
         if self.opts.print_stats {
             ctx.request_repaint_after(Duration::from_millis(500));
