@@ -280,3 +280,66 @@ fn comparison_gives_both_sides_equal_time_and_errors_against_a_pinned_reference(
         a.frame.as_ref().is_some_and(|f| f.b.is_some())
     });
 }
+
+/// A render that only refines refreshes the picture a few times a second, not every frame; a
+/// paused one shows nothing new and asks for no frames; a frame that shows nothing new draws
+/// the cached tonemapped image, and only a new image or display setting tonemaps again.
+#[test]
+fn refining_refreshes_at_its_own_pace_and_idle_asks_for_nothing() {
+    let Some(mut h) = harness() else { return };
+    wait_for(&mut h, "a full pass", |a| {
+        a.frame.as_ref().is_some_and(|f| f.spp >= 1 && !f.preview)
+    });
+    // Past the first seconds of the run, at most 2.5 images a second (feed::refresh_interval),
+    // however often the UI runs: step every 10 ms for 2 s and count the distinct images.
+    std::thread::sleep(Duration::from_secs(4));
+    let seq = |h: &Harness<'static, ViewerApp>| h.state().frame.as_ref().map(|f| f.a.seq);
+    let mut seen = std::collections::HashSet::new();
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_secs(2) {
+        h.step();
+        seen.extend(seq(&h));
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert!(
+        (1..=7).contains(&seen.len()),
+        "{} images in 2 s of refinement",
+        seen.len()
+    );
+
+    click(&mut h, "Pause");
+    std::thread::sleep(Duration::from_millis(500));
+    h.run_steps(3);
+    // The harness paints only on render(); the app reads the display's counters on the next
+    // step.
+    h.render().expect("render");
+    h.step();
+    let (shown, work) = (seq(&h), h.state().display_work);
+    for _ in 0..5 {
+        std::thread::sleep(Duration::from_millis(100));
+        h.render().expect("render");
+        h.step();
+    }
+    assert_eq!(seq(&h), shown, "a paused render made a new image");
+    let idle = h.state().display_work;
+    assert!(idle.frames > work.frames, "frames were drawn: {idle:?}");
+    assert_eq!(
+        idle.tonemap_passes, work.tonemap_passes,
+        "a frame with nothing new tonemapped again"
+    );
+    let delay = h.output().viewport_output[&egui::ViewportId::ROOT].repaint_delay;
+    assert!(
+        delay >= Duration::from_secs(1),
+        "paused and idle, the app asks for a frame in {delay:?}"
+    );
+
+    // A display setting is applied to the cached pixels: one more tonemap, no new image.
+    h.state_mut().state.persisted.exposure = 1.0;
+    h.step();
+    h.render().expect("render");
+    h.step();
+    let after = h.state().display_work;
+    assert_eq!(after.tonemap_passes, idle.tonemap_passes + 1, "{after:?}");
+    assert_eq!(after.uploaded_bytes, idle.uploaded_bytes, "{after:?}");
+    assert_eq!(seq(&h), shown);
+}

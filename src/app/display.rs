@@ -1,8 +1,12 @@
 //! The live display: linear float pixels uploaded to a wgpu texture with `queue.write_texture`
-//! (only when a new snapshot arrives) and tonemapped in a WGSL paint callback. Measured on
+//! (only when a new snapshot arrives), tonemapped on the GPU into an 8-bit texture of the
+//! image's resolution (only when the pixels, exposure, curve, false colour or view mode
+//! change), and that texture drawn into the window by an opaque paint callback. Measured on
 //! llvmpipe, this is about three times cheaper per frame than an egui `TextureHandle` at
 //! 1024² (no 8-bit conversion on the CPU, no blending), and it keeps exposure, the sRGB curve,
 //! false colour, the split and the difference as uniforms: changing them costs no upload.
+//! Caching the tonemapped image leaves a frame that shows nothing new one texel read per
+//! screen pixel; the tonemap (an sRGB pow per channel) runs once per new image.
 //!
 //! The view's mode, false colour and sRGB curve select one of a few pipelines (WGSL pipeline
 //! constants, built on first use): see `display.wgsl` for why they are not uniforms.
@@ -94,6 +98,15 @@ pub fn tonemap(t: &Tonemap, x: f32, a: [f32; 4], b: [f32; 4]) -> [u8; 4] {
     [q(out[0]), q(out[1]), q(out[2]), 255]
 }
 
+/// The sRGB curve's inverse, as the shader's `srgb_to_linear`.
+fn srgb_to_linear(v: f32) -> f32 {
+    if v <= 0.04045 {
+        v / 12.92
+    } else {
+        ((v + 0.055) / 1.055).powf(2.4)
+    }
+}
+
 /// The Turbo colour map's polynomial fit, as in the shader.
 // The constants are the published fit, digit for digit the shader's.
 #[allow(clippy::excessive_precision)]
@@ -130,14 +143,13 @@ pub fn turbo(t: f32) -> [f32; 3] {
 }
 
 #[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+#[derive(Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 struct Uniforms {
     origin: [f32; 2],
-    texel: f32,
-    scale: f32,
+    texel: [f32; 2],
     image_size: [f32; 2],
+    scale: f32,
     divider: f32,
-    _pad: u32,
     background: [f32; 4],
 }
 
@@ -167,19 +179,82 @@ struct Slot {
     seq: u64,
 }
 
+/// The tonemapped image and what it was made from: while that is unchanged, frames only draw
+/// it.
+struct Cache {
+    view: wgpu::TextureView,
+    size: (u32, u32),
+    made_from: Option<CacheKey>,
+}
+
+#[derive(Clone, Copy, PartialEq)]
+struct CacheKey {
+    a: u64,
+    b: Option<u64>,
+    variant: Variant,
+    uniforms: Uniforms,
+}
+
 /// The GPU side, kept in egui-wgpu's callback resources.
 pub struct DisplayGpu {
     shader: wgpu::ShaderModule,
     pipeline_layout: wgpu::PipelineLayout,
-    target_format: wgpu::TextureFormat,
+    /// The tonemap pipelines' target: the cached texture, sRGB-encoded when the window's is.
+    cache_format: wgpu::TextureFormat,
     pipelines: HashMap<Variant, wgpu::RenderPipeline>,
     layout: wgpu::BindGroupLayout,
     uniforms: wgpu::Buffer,
     slots: [Slot; 2],
     bind_group: wgpu::BindGroup,
+    cache: Cache,
+    blit_pipeline: wgpu::RenderPipeline,
+    blit_layout: wgpu::BindGroupLayout,
+    blit_uniforms: wgpu::Buffer,
+    blit_bind_group: wgpu::BindGroup,
     target_srgb: bool,
-    /// Bytes written by `write_texture`, for the benchmark.
+    pub work: Work,
+}
+
+/// What the display has done so far, for tests and the benchmark.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Work {
+    /// Bytes written by `write_texture`.
     pub uploaded_bytes: u64,
+    /// Tonemap passes into the cached texture (a new image or new display settings).
+    pub tonemap_passes: u64,
+    /// Frames drawn from the cached texture.
+    pub frames: u64,
+}
+
+fn make_cache(device: &wgpu::Device, format: wgpu::TextureFormat, w: u32, h: u32) -> Cache {
+    let texture = device.create_texture(&wgpu::TextureDescriptor {
+        label: Some("bidirlab tonemapped"),
+        size: wgpu::Extent3d {
+            width: w.max(1),
+            height: h.max(1),
+            depth_or_array_layers: 1,
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::RENDER_ATTACHMENT,
+        view_formats: &[],
+    });
+    Cache {
+        view: texture.create_view(&wgpu::TextureViewDescriptor::default()),
+        size: (w.max(1), h.max(1)),
+        made_from: None,
+    }
+}
+
+fn uniform_buffer(device: &wgpu::Device) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("bidirlab display"),
+        size: std::mem::size_of::<Uniforms>() as u64,
+        usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    })
 }
 
 fn make_slot(device: &wgpu::Device, w: u32, h: u32) -> Slot {
@@ -204,6 +279,46 @@ fn make_slot(device: &wgpu::Device, w: u32, h: u32) -> Slot {
         size: (w.max(1), h.max(1)),
         seq: u64::MAX,
     }
+}
+
+/// An opaque full-view triangle pipeline with fragment entry point `fs` of `shader`.
+fn render_pipeline(
+    device: &wgpu::Device,
+    shader: &wgpu::ShaderModule,
+    layout: &wgpu::PipelineLayout,
+    format: wgpu::TextureFormat,
+    fs: &str,
+    constants: &[(&str, f64)],
+) -> wgpu::RenderPipeline {
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some("bidirlab display"),
+        layout: Some(layout),
+        vertex: wgpu::VertexState {
+            module: shader,
+            entry_point: Some("vs"),
+            buffers: &[],
+            compilation_options: Default::default(),
+        },
+        fragment: Some(wgpu::FragmentState {
+            module: shader,
+            entry_point: Some(fs),
+            // Opaque: blending the whole view would cost llvmpipe a read per pixel.
+            targets: &[Some(wgpu::ColorTargetState {
+                format,
+                blend: None,
+                write_mask: wgpu::ColorWrites::ALL,
+            })],
+            compilation_options: wgpu::PipelineCompilationOptions {
+                constants,
+                ..Default::default()
+            },
+        }),
+        primitive: wgpu::PrimitiveState::default(),
+        depth_stencil: None,
+        multisample: wgpu::MultisampleState::default(),
+        multiview_mask: None,
+        cache: None,
+    })
 }
 
 impl DisplayGpu {
@@ -246,25 +361,63 @@ impl DisplayGpu {
             bind_group_layouts: &[Some(&layout)],
             immediate_size: 0,
         });
-        let uniforms = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("bidirlab display"),
-            size: std::mem::size_of::<Uniforms>() as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        let uniforms = uniform_buffer(device);
         let slots = [make_slot(device, 1, 1), make_slot(device, 1, 1)];
         let bind_group = Self::bind(device, &layout, &uniforms, &slots);
+        let target_srgb = render_state.target_format.is_srgb();
+        let cache_format = if target_srgb {
+            wgpu::TextureFormat::Rgba8UnormSrgb
+        } else {
+            wgpu::TextureFormat::Rgba8Unorm
+        };
+        let cache = make_cache(device, cache_format, 1, 1);
+        let blit_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("bidirlab display blit"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                },
+                texture_entry(3),
+            ],
+        });
+        let blit_pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("bidirlab display blit"),
+            bind_group_layouts: &[Some(&blit_layout)],
+            immediate_size: 0,
+        });
+        let blit_pipeline = render_pipeline(
+            device,
+            &shader,
+            &blit_pipeline_layout,
+            render_state.target_format,
+            "fs_blit",
+            &[],
+        );
+        let blit_uniforms = uniform_buffer(device);
+        let blit_bind_group = Self::bind_blit(device, &blit_layout, &blit_uniforms, &cache);
         let mut gpu = DisplayGpu {
             shader,
             pipeline_layout,
-            target_format: render_state.target_format,
+            cache_format,
             pipelines: HashMap::new(),
             layout,
             uniforms,
             slots,
             bind_group,
-            target_srgb: render_state.target_format.is_srgb(),
-            uploaded_bytes: 0,
+            cache,
+            blit_pipeline,
+            blit_layout,
+            blit_uniforms,
+            blit_bind_group,
+            target_srgb,
+            work: Work::default(),
         };
         // The default view, so the first frame does not wait for a shader compile.
         let default_view = Variant {
@@ -276,12 +429,12 @@ impl DisplayGpu {
         render_state.renderer.write().callback_resources.insert(gpu);
     }
 
-    /// The pipeline of view `v`, built the first time it is shown.
+    /// The tonemap pipeline of view `v`, built the first time it is shown.
     fn pipeline_for(&mut self, device: &wgpu::Device, v: Variant) -> &wgpu::RenderPipeline {
         let (shader, layout, format, target_srgb) = (
             &self.shader,
             &self.pipeline_layout,
-            self.target_format,
+            self.cache_format,
             self.target_srgb,
         );
         self.pipelines.entry(v).or_insert_with(|| {
@@ -297,36 +450,103 @@ impl DisplayGpu {
                 ("SRGB_CURVE", flag(v.srgb)),
                 ("TARGET_SRGB", flag(target_srgb)),
             ];
-            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some("bidirlab display"),
-                layout: Some(layout),
-                vertex: wgpu::VertexState {
-                    module: shader,
-                    entry_point: Some("vs"),
-                    buffers: &[],
-                    compilation_options: Default::default(),
-                },
-                fragment: Some(wgpu::FragmentState {
-                    module: shader,
-                    entry_point: Some("fs"),
-                    // Opaque: blending the whole view would cost llvmpipe a read per pixel.
-                    targets: &[Some(wgpu::ColorTargetState {
-                        format,
-                        blend: None,
-                        write_mask: wgpu::ColorWrites::ALL,
-                    })],
-                    compilation_options: wgpu::PipelineCompilationOptions {
-                        constants: &constants,
-                        ..Default::default()
-                    },
-                }),
-                primitive: wgpu::PrimitiveState::default(),
-                depth_stencil: None,
-                multisample: wgpu::MultisampleState::default(),
-                multiview_mask: None,
-                cache: None,
-            })
+            render_pipeline(device, shader, layout, format, "fs", &constants)
         })
+    }
+
+    fn bind_blit(
+        device: &wgpu::Device,
+        layout: &wgpu::BindGroupLayout,
+        uniforms: &wgpu::Buffer,
+        cache: &Cache,
+    ) -> wgpu::BindGroup {
+        device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("bidirlab display blit"),
+            layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: uniforms.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: wgpu::BindingResource::TextureView(&cache.view),
+                },
+            ],
+        })
+    }
+
+    /// Tonemaps the images into the cached texture unless it already holds this.
+    #[allow(clippy::too_many_arguments)]
+    fn tonemap_into_cache(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        encoder: &mut wgpu::CommandEncoder,
+        a: &GpuImage,
+        b: Option<&GpuImage>,
+        image_size: (u32, u32),
+        t: &Tonemap,
+    ) {
+        let variant = Variant::of(t, true);
+        // One texel per texel of A when it is shown alone (a preview stays small); the full
+        // size when two images are combined.
+        let size = match variant.mode {
+            Mode::Single => (a.width, a.height),
+            _ => (image_size.0.max(1), image_size.1.max(1)),
+        };
+        let uniforms = Uniforms {
+            origin: [0.0, 0.0],
+            texel: [
+                size.0 as f32 / image_size.0.max(1) as f32,
+                size.1 as f32 / image_size.1.max(1) as f32,
+            ],
+            image_size: [image_size.0 as f32, image_size.1 as f32],
+            scale: t.exposure.exp2(),
+            divider: t.divider,
+            background: [0.0, 0.0, 0.0, 1.0],
+        };
+        let key = CacheKey {
+            a: a.seq,
+            b: b.map(|b| b.seq),
+            variant,
+            uniforms,
+        };
+        if self.cache.size != size {
+            self.cache = make_cache(device, self.cache_format, size.0, size.1);
+            self.blit_bind_group =
+                Self::bind_blit(device, &self.blit_layout, &self.blit_uniforms, &self.cache);
+        }
+        if self.cache.made_from == Some(key) {
+            return;
+        }
+        self.cache.made_from = Some(key);
+        self.work.tonemap_passes += 1;
+        queue.write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&uniforms));
+        self.pipeline_for(device, variant);
+        let Some(pipeline) = self.pipelines.get(&variant) else {
+            return;
+        };
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("bidirlab tonemap"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view: &self.cache.view,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations {
+                    // Every texel is written.
+                    load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                    store: wgpu::StoreOp::Store,
+                },
+            })],
+            depth_stencil_attachment: None,
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        pass.set_pipeline(pipeline);
+        pass.set_bind_group(0, &self.bind_group, &[]);
+        pass.draw(0..3, 0..1);
     }
 
     fn bind(
@@ -392,7 +612,7 @@ impl DisplayGpu {
                 depth_or_array_layers: 1,
             },
         );
-        self.uploaded_bytes += bytes.len() as u64;
+        self.work.uploaded_bytes += bytes.len() as u64;
         rebound
     }
 }
@@ -413,7 +633,7 @@ impl egui_wgpu::CallbackTrait for DisplayCallback {
         device: &wgpu::Device,
         queue: &wgpu::Queue,
         screen: &egui_wgpu::ScreenDescriptor,
-        _encoder: &mut wgpu::CommandEncoder,
+        encoder: &mut wgpu::CommandEncoder,
         resources: &mut egui_wgpu::CallbackResources,
     ) -> Vec<wgpu::CommandBuffer> {
         let Some(gpu) = resources.get_mut::<DisplayGpu>() else {
@@ -428,29 +648,36 @@ impl egui_wgpu::CallbackTrait for DisplayCallback {
         }
         if rebound {
             gpu.bind_group = DisplayGpu::bind(device, &gpu.layout, &gpu.uniforms, &gpu.slots);
+            gpu.cache.made_from = None;
         }
-        gpu.pipeline_for(device, Variant::of(&self.tonemap, self.a.is_some()));
+        if let Some(a) = &self.a {
+            let b = self
+                .b
+                .as_deref()
+                .filter(|_| self.tonemap.mode != Mode::Single);
+            gpu.tonemap_into_cache(device, queue, encoder, a, b, self.image_size, &self.tonemap);
+        }
         let ppp = screen.pixels_per_point;
-        let t = &self.tonemap;
+        let texel = self.image_rect.width() * ppp / self.image_size.0.max(1) as f32;
+        let background = if gpu.target_srgb {
+            BACKGROUND.map(srgb_to_linear)
+        } else {
+            BACKGROUND
+        };
         let u = Uniforms {
             origin: [self.image_rect.min.x * ppp, self.image_rect.min.y * ppp],
-            texel: self.image_rect.width() * ppp / self.image_size.0.max(1) as f32,
-            scale: t.exposure.exp2(),
-            image_size: [self.image_size.0 as f32, self.image_size.1 as f32],
-            divider: t.divider,
-            _pad: 0,
-            background: [BACKGROUND[0], BACKGROUND[1], BACKGROUND[2], 1.0],
-        };
-        let u = if self.a.is_some() {
-            u
-        } else {
+            texel: [texel, texel],
             // Nothing rendered yet: the whole view is background.
-            Uniforms {
-                image_size: [0.0, 0.0],
-                ..u
-            }
+            image_size: match self.a {
+                Some(_) => [self.image_size.0 as f32, self.image_size.1 as f32],
+                None => [0.0, 0.0],
+            },
+            scale: 1.0,
+            divider: 0.0,
+            background: [background[0], background[1], background[2], 1.0],
         };
-        queue.write_buffer(&gpu.uniforms, 0, bytemuck::bytes_of(&u));
+        queue.write_buffer(&gpu.blit_uniforms, 0, bytemuck::bytes_of(&u));
+        gpu.work.frames += 1;
         Vec::new()
     }
 
@@ -463,15 +690,8 @@ impl egui_wgpu::CallbackTrait for DisplayCallback {
         let Some(gpu) = resources.get::<DisplayGpu>() else {
             return;
         };
-        // Built in `prepare`, which runs first.
-        let Some(pipeline) = gpu
-            .pipelines
-            .get(&Variant::of(&self.tonemap, self.a.is_some()))
-        else {
-            return;
-        };
-        pass.set_pipeline(pipeline);
-        pass.set_bind_group(0, &gpu.bind_group, &[]);
+        pass.set_pipeline(&gpu.blit_pipeline);
+        pass.set_bind_group(0, &gpu.blit_bind_group, &[]);
         pass.draw(0..3, 0..1);
     }
 }

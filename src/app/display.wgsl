@@ -1,7 +1,11 @@
-// The image display: linear float pixels in, display colours out. One opaque full-view
-// triangle; every fragment finds its image pixel from the view transform, so zoom and pan cost
-// nothing but uniforms. `display.rs` mirrors `tonemap` on the CPU for exported screenshots;
-// change both together (a test compares them).
+// The image display, in two passes. `fs` tonemaps: linear float pixels in, display colours
+// out, into an 8-bit texture of the image's own resolution, run only when the pixels, the
+// exposure, the curve or the view mode change. `fs_blit` draws that texture into the window
+// every frame: one opaque full-view triangle whose fragments find their image pixel from the
+// view transform, so zoom and pan cost nothing but uniforms, and a frame costs a texel read
+// per screen pixel instead of the tonemap's (on llvmpipe every fragment is CPU time).
+// `display.rs` mirrors `tonemap` on the CPU for exported screenshots; change both together (a
+// test compares them).
 //
 // The view's mode and curves are pipeline constants, not uniforms: llvmpipe runs a shader's
 // branches with lane masks, so every branch costs every pixel, and a uniform-driven shader paid
@@ -16,22 +20,25 @@ override SRGB_CURVE: bool = true;
 override TARGET_SRGB: bool = false;
 
 struct Params {
-    // Screen pixel of the image's top-left corner, and screen pixels per image pixel.
+    // Target pixel of the image's top-left corner, and target pixels per image pixel (for
+    // the tonemap pass the target is the cached texture: origin 0, its size over the image's).
     origin: vec2<f32>,
-    texel: f32,
-    // 2^exposure.
-    scale: f32,
+    texel: vec2<f32>,
     // The image's size in pixels (a preview texture may be smaller: it is stretched over it).
     image_size: vec2<f32>,
+    // 2^exposure.
+    scale: f32,
     // Image x where side B starts in the split view.
     divider: f32,
-    _pad: u32,
+    // Encoded as the target wants it (the blit writes it as it is).
     background: vec4<f32>,
 };
 
 @group(0) @binding(0) var<uniform> u: Params;
 @group(0) @binding(1) var tex_a: texture_2d<f32>;
 @group(0) @binding(2) var tex_b: texture_2d<f32>;
+// The blit's bind group: the tonemapped image.
+@group(0) @binding(3) var tonemapped: texture_2d<f32>;
 
 @vertex
 fn vs(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
@@ -89,6 +96,8 @@ fn tonemap(c: vec3<f32>) -> vec3<f32> {
     return v1;
 }
 
+// The tonemap pass, into the cached texture. Outside the image (never, for this pass) it
+// writes the background.
 @fragment
 fn fs(@builtin(position) pos: vec4<f32>) -> @location(0) vec4<f32> {
     let p = (pos.xy - u.origin) / u.texel;
@@ -109,4 +118,16 @@ fn fs(@builtin(position) pos: vec4<f32>) -> @location(0) vec4<f32> {
         out = srgb_to_linear(out);
     }
     return vec4<f32>(out, 1.0);
+}
+
+// The window's pass: the cached texture where the image is, the background elsewhere. The
+// cached texture is encoded as the target is (an sRGB target gets an sRGB texture), so this
+// only copies.
+@fragment
+fn fs_blit(@builtin(position) pos: vec4<f32>) -> @location(0) vec4<f32> {
+    let p = (pos.xy - u.origin) / u.texel;
+    if p.x >= 0.0 && p.y >= 0.0 && p.x < u.image_size.x && p.y < u.image_size.y {
+        return vec4<f32>(fetch(tonemapped, p), 1.0);
+    }
+    return vec4<f32>(u.background.rgb, 1.0);
 }

@@ -125,6 +125,8 @@ pub struct ViewerApp {
     bench: Option<bench::Bench>,
     /// How long the last UI pass took on the UI thread (ms), for the benchmark.
     pub last_pass_ms: f64,
+    /// The GPU display's work so far, as of the last frame painted (for tests).
+    pub display_work: display::Work,
 }
 
 fn open_scene(name: &str) -> Result<Scene, String> {
@@ -207,6 +209,7 @@ impl ViewerApp {
             clock: FrameClock::default(),
             bench,
             last_pass_ms: 0.0,
+            display_work: display::Work::default(),
         })
     }
 
@@ -605,7 +608,17 @@ impl ViewerApp {
 }
 
 impl eframe::App for ViewerApp {
-    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+    fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
+        if let Some(rs) = frame.wgpu_render_state() {
+            if let Some(gpu) = rs
+                .renderer
+                .read()
+                .callback_resources
+                .get::<display::DisplayGpu>()
+            {
+                self.display_work = gpu.work;
+            }
+        }
         self.frame_ui(ui);
     }
 
