@@ -113,6 +113,8 @@ pub struct SubPath {
     pub eta_scale: f32,
     /// The throughput roulette compares against (β when the sub-path started).
     pub beta_start: f32,
+    /// f·cos/pdf of the last bounce.
+    pub last_weight: Color,
     pub d_vcm: f32,
     pub d_vc: f32,
     pub d_vm: f32,
@@ -160,7 +162,19 @@ pub struct WalkSettings {
     pub max_depth: u32,
     /// Sub-path length from which Russian roulette may end the walk.
     pub rr_depth: u32,
+    pub roulette: Roulette,
     pub mis: MisConstants,
+}
+
+/// How Russian roulette judges a sub-path.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Roulette {
+    /// On its throughput (the path tracer's rule): survive with min(β·η²/β_start, 0.95).
+    Throughput,
+    /// On the surface's reflectance along the bounce just taken (photon tracing, Jensen 2001
+    /// §5.2: absorbed or scattered): survive with min(max(f·cos/pdf), 1), so that a photon's
+    /// power stays what it was emitted with.
+    Reflectance,
 }
 
 /// The camera as the light-path methods see it: its pinhole and the image's unit-pixel plane.
@@ -203,6 +217,7 @@ pub fn start_light_subpath(es: &EmissionSample, mis: &MisConstants) -> SubPath {
         specular: true,
         eta_scale: 1.0,
         beta_start: es.beta.max_element(),
+        last_weight: Color::ONE,
         d_vcm,
         d_vc,
         d_vm: d_vc * mis.vc_factor,
@@ -225,6 +240,7 @@ pub fn start_camera_subpath(view: &CameraView, dir: Vec3, mis: &MisConstants) ->
         specular: true,
         eta_scale: 1.0,
         beta_start: 1.0,
+        last_weight: Color::ONE,
         d_vcm: mis.mis(mis.light_paths / pdf),
         d_vc: 0.0,
         d_vm: 0.0,
@@ -277,6 +293,7 @@ impl SubPath {
             self.d_vcm = mis.mis(1.0 / s.pdf);
         }
         self.beta *= s.weight;
+        self.last_weight = s.weight;
         self.eta_scale *= s.eta * s.eta;
         self.origin = si.spawn_origin(s.wi);
         self.dir = s.wi;
@@ -285,12 +302,17 @@ impl SubPath {
         true
     }
 
-    /// Russian roulette (pbrt-v4 §13.1.5) once the sub-path is `rr_depth` long: survive with
-    /// probability min(β·η²/β_start, 0.95), reweighted. False ends the sub-path.
+    /// Russian roulette (pbrt-v4 §13.1.5) once the sub-path is `rr_depth` long, by `rule`,
+    /// reweighted. False ends the sub-path.
     #[inline(always)]
-    pub fn roulette(&mut self, rr_depth: u32, u: f32) -> bool {
+    pub fn roulette(&mut self, rule: Roulette, rr_depth: u32, u: f32) -> bool {
         if self.length > rr_depth {
-            let survive = (self.beta.max_element() * self.eta_scale / self.beta_start).min(0.95);
+            let survive = match rule {
+                Roulette::Throughput => {
+                    (self.beta.max_element() * self.eta_scale / self.beta_start).min(0.95)
+                }
+                Roulette::Reflectance => self.last_weight.max_element().min(1.0),
+            };
             if !(u < survive) {
                 return false;
             }
@@ -380,7 +402,7 @@ fn light_subpath(
         ) {
             break;
         }
-        if !path.roulette(walk.rr_depth, u_choices.y) {
+        if !path.roulette(walk.roulette, walk.rr_depth, u_choices.y) {
             break;
         }
     }
@@ -419,14 +441,13 @@ pub fn connect_to_camera(
     if !(c.pdf_dir > 0.0) {
         return None;
     }
-    let f = si.eval_cos(v.wo, c.to_camera, TransportMode::Importance);
+    let (f, _, pdf_rev) = si.eval_connection(v.wo, c.to_camera, TransportMode::Importance);
     if !(f.max_element() > 0.0) {
         return None;
     }
     // The camera's density of this vertex, in area measure: the per-pixel direction density
     // turned into area at the surface (SmallVCM's imageToSurfaceFactor).
     let pdf_camera_area = c.pdf_dir * si.ng.dot(c.to_camera).abs() / (c.distance * c.distance);
-    let pdf_rev = si.pdf(c.to_camera, v.wo);
     let w_light = mis.mis(pdf_camera_area / mis.light_paths)
         * (mis.vm_factor + v.d_vcm + v.d_vc * mis.mis(pdf_rev));
     let value = v.beta * f * (c.pdf_dir / (c.distance * c.distance * mis.light_paths));
@@ -457,7 +478,7 @@ pub fn connect_to_light(
 ) -> Option<Contribution> {
     let scene = tracer.scene;
     let ls = sample_li(scene, si.p, u_select, u)?;
-    let (f, pdf_bsdf) = si.eval_cos_and_pdf(wo, ls.wi, TransportMode::Radiance);
+    let (f, pdf_bsdf, pdf_rev) = si.eval_connection(wo, ls.wi, TransportMode::Radiance);
     if !(f.max_element() > 0.0 && ls.li.max_element() > 0.0 && ls.pdf > 0.0) {
         return None;
     }
@@ -476,7 +497,6 @@ pub fn connect_to_light(
     } else {
         1.0
     };
-    let pdf_rev = si.pdf(ls.wi, wo);
     let w_camera = mis.mis(pdf_emit * cos_here / (pdf_direct * dist2))
         * (mis.vm_factor + path.d_vcm + path.d_vc * mis.mis(pdf_rev));
     let from = si.spawn_origin(ls.wi);
@@ -489,8 +509,8 @@ pub fn connect_to_light(
     })
 }
 
-/// s ≥ 2 and t ≥ 2: joins camera vertex `si` (arrived at from `wo`) to light vertex `v`
-/// (eqs. 40–41). Visibility tested.
+/// s ≥ 2 and t ≥ 2: joins camera vertex `si` (arrived at from `wo`) to light vertex `v`,
+/// whose surface is `light_si` (eqs. 40–41). Visibility tested.
 #[inline(always)]
 pub fn connect_vertices(
     tracer: &mut Tracer,
@@ -499,6 +519,7 @@ pub fn connect_vertices(
     si: &SurfaceInteraction,
     wo: Vec3,
     v: &LightVertex,
+    light_si: &SurfaceInteraction,
 ) -> Option<Contribution> {
     let d = v.p - si.p;
     let dist2 = d.length_squared();
@@ -506,22 +527,23 @@ pub fn connect_vertices(
         return None;
     }
     let dir = d / dist2.sqrt();
-    let (f_camera, pdf_camera) = si.eval_cos_and_pdf(wo, dir, TransportMode::Radiance);
+    let (f_camera, pdf_camera, pdf_camera_rev) =
+        si.eval_connection(wo, dir, TransportMode::Radiance);
     if !(f_camera.max_element() > 0.0) {
         return None;
     }
-    let light_si = v.interaction(tracer.scene);
-    let (f_light, pdf_light) = light_si.eval_cos_and_pdf(v.wo, -dir, TransportMode::Importance);
+    let (f_light, pdf_light, pdf_light_rev) =
+        light_si.eval_connection(v.wo, -dir, TransportMode::Importance);
     if !(f_light.max_element() > 0.0) {
         return None;
     }
     // Each side's density of the other's vertex, in area measure there.
     let pdf_camera_area = pdf_camera * light_si.ng.dot(dir).abs() / dist2;
     let pdf_light_area = pdf_light * si.ng.dot(dir).abs() / dist2;
-    let w_light = mis.mis(pdf_camera_area)
-        * (mis.vm_factor + v.d_vcm + v.d_vc * mis.mis(light_si.pdf(-dir, v.wo)));
+    let w_light =
+        mis.mis(pdf_camera_area) * (mis.vm_factor + v.d_vcm + v.d_vc * mis.mis(pdf_light_rev));
     let w_camera = mis.mis(pdf_light_area)
-        * (mis.vm_factor + path.d_vcm + path.d_vc * mis.mis(si.pdf(dir, wo)));
+        * (mis.vm_factor + path.d_vcm + path.d_vc * mis.mis(pdf_camera_rev));
     let from = si.spawn_origin(dir);
     let to = light_si.spawn_origin(-dir);
     if tracer.occluded(from, to, si.triangle, v.triangle) {
@@ -669,6 +691,8 @@ fn camera_walk(
     let scene = tracer.scene;
     let mis = &walk.mis;
     let mut path = start_camera_subpath(&walk.view, dir, mis);
+    // The light sub-path's surfaces, rebuilt once for all the camera vertices that join them.
+    let mut light_surfaces: [Option<SurfaceInteraction>; 16] = [None; 16];
     // A vertex's numbers are drawn one vertex ahead (see the path tracer).
     let mut u_vertex: [Vec2; 4] = sampler.next_2d_array();
     while let Some(hit) = tracer.intersect(path.origin, path.dir, path.skip) {
@@ -691,11 +715,19 @@ fn camera_walk(
                 if let Some(c) = connect_to_light(tracer, mis, &path, &si, wo, u_select, u_light) {
                     sink(Strategy::Connection { s: 1, t }, c);
                 }
-                for v in light_path {
+                for (k, v) in light_path.iter().enumerate() {
                     if v.length + path.length + 1 > walk.max_depth {
                         break; // the sub-path's vertices come in order of length
                     }
-                    if let Some(c) = connect_vertices(tracer, mis, &path, &si, wo, v) {
+                    let rebuilt;
+                    let light_si = match light_surfaces.get_mut(k) {
+                        Some(cached) => &*cached.get_or_insert_with(|| v.interaction(scene)),
+                        None => {
+                            rebuilt = v.interaction(scene);
+                            &rebuilt
+                        }
+                    };
+                    if let Some(c) = connect_vertices(tracer, mis, &path, &si, wo, v, light_si) {
                         sink(Strategy::Connection { s: v.length + 1, t }, c);
                     }
                 }
@@ -726,8 +758,66 @@ fn camera_walk(
         ) {
             break;
         }
-        if !path.roulette(walk.rr_depth, u_choices.y) {
+        if !path.roulette(walk.roulette, walk.rr_depth, u_choices.y) {
             break;
         }
+    }
+}
+
+/// Where a camera path that follows specular bounces first meets a non-specular surface (the
+/// gather point of instant radiosity and photon mapping).
+#[derive(Clone, Copy, Debug)]
+pub struct GatherPoint {
+    pub si: SurfaceInteraction,
+    /// Towards the camera side.
+    pub wo: Vec3,
+    /// Throughput of the specular chain from the camera.
+    pub beta: Color,
+    /// Segments from the camera.
+    pub length: u32,
+}
+
+/// Traces the camera ray (`origin`, `dir`) through mirrors and glass to the first
+/// non-specular surface, adding to `emission` the light it sees on the way (emitters seen
+/// directly or through the specular chain: no other strategy of these methods can find it).
+/// None when the path leaves the scene, is absorbed, or reaches `max_depth` first.
+#[inline(always)]
+pub fn first_diffuse_vertex(
+    tracer: &mut Tracer,
+    sampler: &mut Sampler,
+    origin: Vec3,
+    dir: Vec3,
+    max_depth: u32,
+    emission: &mut Color,
+) -> Option<GatherPoint> {
+    let scene = tracer.scene;
+    let (mut origin, mut dir, mut skip) = (origin, dir, NO_TRIANGLE);
+    let mut beta = Color::ONE;
+    let mut length = 1;
+    loop {
+        let hit = tracer.intersect(origin, dir, skip)?;
+        let si = SurfaceInteraction::from_hit(scene, &hit);
+        let wo = -dir;
+        if scene.triangle_light[hit.triangle as usize] != u32::MAX && wo.dot(si.ng) > 0.0 {
+            *emission += beta * scene.emission(hit.triangle, si.uv);
+        }
+        if !si.bsdf.is_delta() {
+            return Some(GatherPoint {
+                si,
+                wo,
+                beta,
+                length,
+            });
+        }
+        if length >= max_depth {
+            return None;
+        }
+        let [u_choices, u_dir]: [Vec2; 2] = sampler.next_2d_array();
+        let s = si.sample(wo, u_choices.x, u_dir, TransportMode::Radiance)?;
+        beta *= s.weight;
+        origin = si.spawn_origin(s.wi);
+        dir = s.wi;
+        skip = hit.triangle;
+        length += 1;
     }
 }

@@ -88,9 +88,10 @@ enum Command {
         /// Output file: .exr or .png
         #[arg(long, short = 'o')]
         output: std::path::PathBuf,
-        /// Exposure in stops for PNG output
-        #[arg(long, default_value_t = 0.0)]
-        exposure: f32,
+        /// Exposure in stops for PNG output, or `auto`: the image's log-average luminance (of
+        /// its lit pixels) at mid grey 0.18
+        #[arg(long, default_value = "0", value_parser = parse_exposure)]
+        exposure: Exposure,
         /// No progress bar
         #[arg(long)]
         quiet: bool,
@@ -114,9 +115,22 @@ enum Command {
         /// Sampler for the integrator runs (default: each integrator's)
         #[arg(long)]
         sampler: Option<String>,
-        /// Also time Mitsuba 3 on the same scene (needs `pip install mitsuba numpy`)
+        /// Also time Mitsuba 3 (`path` and `ptracer`) on the same scenes (needs `pip install mitsuba numpy`)
         #[arg(long)]
         mitsuba: bool,
+        /// Scenes for the integrator table (built-in names or files; repeatable; default cornell-box)
+        #[arg(long = "scene", value_name = "SCENE")]
+        scenes: Vec<String>,
+        /// Integrators for the table (repeatable; default: every registered one)
+        #[arg(long = "integrator", short = 'i', value_name = "NAME")]
+        integrators: Vec<String>,
+        /// A SmallVCM binary you built (see bench/smallvcm/README.md): its algorithms against
+        /// ours on its Cornell box, as separate processes, side by side
+        #[arg(long, value_name = "PATH")]
+        smallvcm: Option<std::path::PathBuf>,
+        /// Render threads (default: one per core)
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
     },
     /// Print what a scene contains, what was ignored; or list integrators and their parameters
     Info {
@@ -165,6 +179,23 @@ pub struct ViewArgs {
     /// Folder for the saved settings (default: the platform's config folder)
     #[arg(long, value_name = "DIR")]
     settings_dir: Option<std::path::PathBuf>,
+}
+
+/// `render --exposure`: a number of stops, or automatic.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Exposure {
+    Stops(f32),
+    Auto,
+}
+
+fn parse_exposure(s: &str) -> Result<Exposure, String> {
+    if s.trim().eq_ignore_ascii_case("auto") {
+        return Ok(Exposure::Auto);
+    }
+    match s.trim().parse::<f32>() {
+        Ok(v) if v.is_finite() => Ok(Exposure::Stops(v)),
+        _ => Err(format!("{s}: expected a number of stops or `auto`")),
+    }
 }
 
 #[cfg(feature = "viewer")]
@@ -229,12 +260,20 @@ pub fn run() -> i32 {
             grid,
             sampler,
             mitsuba,
+            scenes,
+            integrators,
+            smallvcm,
+            threads,
         }) => bench::bench(&bench::BenchOptions {
             seconds,
             repeats,
             grid,
             mitsuba,
             sampler,
+            scenes,
+            integrators,
+            smallvcm,
+            threads,
         }),
         Some(Command::Info { scene, integrators }) => commands::info(scene.as_deref(), integrators),
         Some(Command::Converge(args)) => converge::converge(&args),
