@@ -551,7 +551,7 @@ mod tests {
             );
             assert!(
                 accel
-                    .query_portable::<false>(o, d, f32::INFINITY, [NO_TRIANGLE; 2])
+                    .query_portable::<false>(o, d, f32::INFINITY, [NO_TRIANGLE; 2], &every_hit)
                     .is_some(),
                 "{d:?}"
             );
