@@ -570,6 +570,8 @@ impl ViewerApp {
             self.apply(a);
         }
         self.poll_loading(&ctx);
+        // The panels above showed these statistics; `update` takes the poller's newer ones.
+        let shown_finished = self.renderer.stats().finished;
         let want = self.state.desired(self.scene_default());
         let want_b = self
             .state
@@ -594,11 +596,17 @@ impl ViewerApp {
         // while a render only refines: on software rasterisers every frame is CPU taken from
         // the render. Input wakes it at once. While moving or loading, look every few
         // milliseconds; while rendering, once a second at least, so the statistics and the end
-        // of a limited render show even when no image comes.
+        // of a limited render show even when no image comes. A render that has just finished
+        // (seen only now, after the panels drew it as running) gets one more pass, or the
+        // window would show it running until the next input (and `view --bench` would wait
+        // for its end forever).
+        let finished = self.renderer.stats().finished;
         if self.renderer.is_moving() || self.loading.is_some() {
             ctx.request_repaint_after(Duration::from_millis(8));
-        } else if !self.state.paused && !self.renderer.stats().finished {
+        } else if !self.state.paused && !finished {
             ctx.request_repaint_after(Duration::from_secs(1));
+        } else if finished && !shown_finished {
+            ctx.request_repaint();
         }
         if self.opts.print_stats {
             ctx.request_repaint_after(Duration::from_millis(500));
