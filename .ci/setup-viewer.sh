@@ -2,9 +2,9 @@
 # Installs what the viewer's tests need, once: Xvfb and xauth (for xvfb-run), Mesa's software
 # Vulkan (lavapipe) with the Vulkan loader, which egui_kittest's wgpu renderer and the real
 # window use headless, and ImageMagick, whose `import` screenshots the window test. The X
-# client libraries winit loads at run time are listed too, so a bare machine gets them.
+# and Wayland client libraries winit loads at run time are listed too, so a bare machine gets them.
 set -euo pipefail
-packages=(xvfb xauth mesa-vulkan-drivers libvulkan1 libgl1-mesa-dri imagemagick
+packages=(xvfb xauth mesa-vulkan-drivers libvulkan1 libgl1-mesa-dri imagemagick libwayland-client0
     libx11-6 libx11-xcb1 libxcursor1 libxi6 libxrandr2 libxkbcommon0 libxkbcommon-x11-0)
 missing=()
 for p in "${packages[@]}"; do

@@ -3,10 +3,12 @@
 //! Render threads run for real, so waits are by wall clock with generous limits.
 #![cfg(feature = "viewer")]
 
+use bidirlab::app::dialog::{Outcome, Picker, Purpose, Request};
 use bidirlab::app::eframe::egui;
 use bidirlab::app::{ViewerApp, ViewerOptions};
 use egui_kittest::kittest::Queryable;
 use egui_kittest::Harness;
+use std::sync::{mpsc, Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// The app in a headless harness, or `None` (with a notice) where no wgpu adapter exists, so
@@ -61,6 +63,23 @@ fn wait_for(
         std::thread::sleep(Duration::from_millis(15));
     }
     h.step();
+}
+
+/// Steps frames until the message line says `text`; the message.
+fn wait_for_message(h: &mut Harness<'static, ViewerApp>, text: &str) -> String {
+    wait_for(h, &format!("a message with {text:?}"), |a| {
+        a.state
+            .message
+            .as_ref()
+            .is_some_and(|m| m.text.contains(text))
+    });
+    h.state()
+        .state
+        .message
+        .as_ref()
+        .expect("message")
+        .text
+        .clone()
 }
 
 /// Clicks the one widget labelled `label` and runs the frames that show the result (a panel
@@ -234,12 +253,7 @@ fn a_failed_scene_load_keeps_the_scene_and_says_why() {
     h.state_mut().state.scene_field = "/nonexistent/broken.gltf".into();
     h.step();
     click(&mut h, "Open");
-    wait_for(&mut h, "the load to fail", |a| {
-        a.state
-            .message
-            .as_ref()
-            .is_some_and(|m| m.text.contains("broken.gltf"))
-    });
+    wait_for_message(&mut h, "broken.gltf");
     assert_eq!(h.state().renderer.scene().name, "cornell-box");
     assert_eq!(h.state().state.persisted.scene, "cornell-box");
     assert_eq!(h.state().renderer.main_run(), run, "the render went on");
@@ -342,4 +356,100 @@ fn refining_refreshes_at_its_own_pace_and_idle_asks_for_nothing() {
     assert_eq!(after.tonemap_passes, idle.tonemap_passes + 1, "{after:?}");
     assert_eq!(after.uploaded_bytes, idle.uploaded_bytes, "{after:?}");
     assert_eq!(seq(&h), shown);
+}
+
+type Asked = Arc<Mutex<Option<Request>>>;
+
+/// A file dialog that keeps what it was asked and answers `outcome`, once `gate` (if any) lets
+/// it, as a person would.
+fn dialog_answering(outcome: Outcome, gate: Option<mpsc::Receiver<()>>) -> (Picker, Asked) {
+    let asked: Asked = Arc::default();
+    let (seen, gate) = (asked.clone(), Mutex::new(gate));
+    let picker: Picker = Arc::new(move |r: &Request| {
+        *seen.lock().expect("lock") = Some(r.clone());
+        if let Some(g) = gate.lock().expect("lock").as_ref() {
+            let _ = g.recv();
+        }
+        outcome.clone()
+    });
+    (picker, asked)
+}
+
+fn asked_for(asked: &Asked) -> Request {
+    let r = asked.lock().expect("lock").clone();
+    r.expect("the dialog was asked for")
+}
+
+/// The file dialogs run on a thread of their own: the window goes on rendering and
+/// repainting while one is open; a chosen folder becomes the export folder and a chosen scene
+/// file opens. With no dialog to be had (no portal, no zenity), the message says why, the
+/// typed path and the scene stay as they were, and the typed path still opens with Open.
+#[test]
+fn file_dialogs_never_hold_the_window_and_fail_into_the_typed_path() {
+    let Some(mut h) = harness() else { return };
+    wait_for(&mut h, "a first full pass", |a| {
+        a.frame.as_ref().is_some_and(|f| f.spp >= 1 && !f.preview)
+    });
+    let dir = std::env::temp_dir().join(format!("bidirlab-ui-dialog-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    // A dialog that stays open until the test answers it, as a person would.
+    let (answer, answered) = mpsc::channel::<()>();
+    let (picker, asked) = dialog_answering(Outcome::Picked(dir.clone()), Some(answered));
+    h.state_mut().dialogs.set_picker(picker);
+    click(&mut h, "Export");
+    click(&mut h, "Choose…");
+    assert_eq!(h.state().dialogs.open(), Some(Purpose::ExportFolder));
+    assert!(h.query_by_label("file dialog open…").is_some());
+    let spp = h.state().frame.as_ref().map_or(0, |f| f.spp);
+    wait_for(&mut h, "new images while the dialog is open", |a| {
+        a.frame.as_ref().is_some_and(|f| f.spp > spp)
+    });
+    assert_eq!(h.state().dialogs.open(), Some(Purpose::ExportFolder));
+    assert_eq!(asked_for(&asked).purpose, Purpose::ExportFolder);
+    answer.send(()).expect("the dialog thread waits");
+    wait_for(&mut h, "the chosen folder", |a| {
+        a.state.persisted.export_dir == dir.display().to_string()
+    });
+    assert!(h.state().dialogs.open().is_none());
+
+    // No dialog here at all: say so, keep what was typed and the scene.
+    h.state_mut().dialogs.set_picker(Arc::new(|_: &Request| {
+        Outcome::Unavailable("Failed to connect to session bus".into())
+    }));
+    h.state_mut().state.scene_field = "/somewhere/typed.glb".into();
+    let run = h.state().renderer.main_run();
+    click(&mut h, "Browse…");
+    let msg = wait_for_message(&mut h, "no file dialog here");
+    assert!(msg.contains("session bus") && msg.contains("type"), "{msg}");
+    assert_eq!(h.state().state.scene_field, "/somewhere/typed.glb");
+    assert_eq!(h.state().renderer.scene().name, "cornell-box");
+    assert_eq!(h.state().renderer.main_run(), run);
+
+    // The typed path still opens the scene.
+    let asset = |f: &str| format!("{}/assets/{f}", env!("CARGO_MANIFEST_DIR"));
+    let typed = asset("glossy-corner.gltf");
+    h.state_mut().state.scene_field = typed.clone();
+    h.step();
+    click(&mut h, "Open");
+    wait_for(&mut h, "the typed scene", |a| {
+        a.state.persisted.scene == typed
+    });
+    assert_ne!(h.state().renderer.scene().name, "cornell-box");
+
+    // A scene file chosen in the dialog opens; the dialog starts in the typed file's folder.
+    let picked = asset("door.gltf");
+    let (picker, asked) = dialog_answering(Outcome::Picked(picked.clone().into()), None);
+    h.state_mut().dialogs.set_picker(picker);
+    click(&mut h, "Browse…");
+    wait_for(&mut h, "the picked scene", |a| {
+        a.state.persisted.scene == picked
+    });
+    assert_eq!(h.state().state.scene_field, picked);
+    let request = asked_for(&asked);
+    assert_eq!(request.purpose, Purpose::OpenScene);
+    assert_eq!(
+        request.folder.as_deref(),
+        Some(std::path::Path::new(&typed).parent().expect("a folder"))
+    );
+    std::fs::remove_dir_all(&dir).ok();
 }

@@ -7,6 +7,7 @@
 
 pub mod bench;
 pub mod camera_control;
+pub mod dialog;
 pub mod display;
 pub mod export;
 pub mod feed;
@@ -127,6 +128,9 @@ pub struct ViewerApp {
     pub last_pass_ms: f64,
     /// The GPU display's work so far, as of the last frame painted (for tests).
     pub display_work: display::Work,
+    /// The desktop's file dialogs (Open, the export folder).
+    pub dialogs: dialog::Dialogs,
+    ctx: egui::Context,
 }
 
 fn open_scene(name: &str) -> Result<Scene, String> {
@@ -210,6 +214,8 @@ impl ViewerApp {
             bench,
             last_pass_ms: 0.0,
             display_work: display::Work::default(),
+            dialogs: dialog::Dialogs::default(),
+            ctx: cc.egui_ctx.clone(),
         })
     }
 
@@ -309,6 +315,28 @@ impl ViewerApp {
                 match spawned {
                     Ok(_) => self.loading = Some((name, rx)),
                     Err(e) => self.state.error(format!("cannot load {name}: {e}")),
+                }
+            }
+            Action::Browse(purpose) => {
+                let folder = match purpose {
+                    dialog::Purpose::OpenScene => {
+                        let typed = PathBuf::from(self.state.scene_field.trim());
+                        typed
+                            .parent()
+                            .map(|p| p.to_path_buf())
+                            .filter(|p| p.is_dir())
+                    }
+                    dialog::Purpose::ExportFolder => Some(export_dir.clone()),
+                }
+                .or_else(|| std::env::current_dir().ok());
+                let ctx = self.ctx.clone();
+                let asked = self
+                    .dialogs
+                    .ask(dialog::Request { purpose, folder }, move || {
+                        ctx.request_repaint()
+                    });
+                if let Err(e) = asked {
+                    self.state.error(e);
                 }
             }
             Action::ResetCamera => self.state.camera.reset(),
@@ -429,6 +457,37 @@ impl ViewerApp {
         }
     }
 
+    /// The answer of a file dialog: a scene opens, a folder becomes the export folder; with
+    /// no dialog to be had, the message says so and the typed paths remain.
+    fn poll_dialog(&mut self) {
+        let Some((purpose, outcome)) = self.dialogs.poll() else {
+            return;
+        };
+        match (purpose, outcome) {
+            (dialog::Purpose::OpenScene, dialog::Outcome::Picked(p)) => {
+                let p = p.display().to_string();
+                self.state.scene_field = p.clone();
+                self.apply(Action::OpenScene(p));
+            }
+            (dialog::Purpose::ExportFolder, dialog::Outcome::Picked(p)) => {
+                self.state.persisted.export_dir = p.display().to_string();
+                self.state.info(format!("exports go to {}", p.display()));
+            }
+            (_, dialog::Outcome::Cancelled) => {}
+            (purpose, dialog::Outcome::Unavailable(why)) => {
+                // What to do first: the reason (rfd's, often long) may not fit the line.
+                let way = match purpose {
+                    dialog::Purpose::OpenScene => {
+                        "type the scene's path and press Open, or drop the file on the window"
+                    }
+                    dialog::Purpose::ExportFolder => "type the folder in the field",
+                };
+                self.state
+                    .error(format!("no file dialog here: {way} ({why})"));
+            }
+        }
+    }
+
     fn poll_loading(&mut self, ctx: &egui::Context) {
         let Some((name, rx)) = &self.loading else {
             return;
@@ -535,6 +594,7 @@ impl ViewerApp {
             scene_size: self.scene_default(),
             loading: self.loading.is_some(),
             frame_ms: self.clock.median_ms(),
+            dialog_open: self.dialogs.open().is_some(),
         };
         egui::Panel::top("top").show(ui, |ui| panels::top_bar(ui, &mut self.state, &info));
         egui::Panel::bottom("status").show(ui, |ui| panels::status_bar(ui, &self.state, &info));
@@ -569,6 +629,7 @@ impl ViewerApp {
         for a in std::mem::take(&mut self.state.actions) {
             self.apply(a);
         }
+        self.poll_dialog();
         self.poll_loading(&ctx);
         // The panels above showed these statistics; `update` takes the poller's newer ones.
         let shown_finished = self.renderer.stats().finished;

@@ -3,6 +3,7 @@
 //! parameter widgets come from the integrators' one-place declaration, so an integrator added
 //! later appears here with no change.
 
+use super::dialog::Purpose;
 use super::feed::Frame;
 use super::record::RunLog;
 use super::state::{
@@ -25,6 +26,8 @@ pub struct Info<'a> {
     pub scene_size: (u32, u32),
     pub loading: bool,
     pub frame_ms: f32,
+    /// A file dialog is open (on its own thread; the window goes on meanwhile).
+    pub dialog_open: bool,
 }
 
 /// Groups of `group/strategy` layers, in order of first appearance.
@@ -74,6 +77,16 @@ pub fn top_bar(ui: &mut egui::Ui, state: &mut ViewerState, info: &Info) {
             state
                 .actions
                 .push(Action::OpenScene(state.scene_field.trim().to_string()));
+        }
+        if ui
+            .button("Browse…")
+            .on_hover_text("choose a scene file in the desktop's file dialog")
+            .clicked()
+        {
+            state.actions.push(Action::Browse(Purpose::OpenScene));
+        }
+        if info.dialog_open {
+            ui.weak("file dialog open…");
         }
         if info.loading {
             ui.spinner();
@@ -594,7 +607,16 @@ fn relmse_plot(ui: &mut egui::Ui, runs: &RunLog) {
 fn export_section(ui: &mut egui::Ui, state: &mut ViewerState) {
     ui.horizontal(|ui| {
         ui.label("folder");
-        ui.add(egui::TextEdit::singleline(&mut state.persisted.export_dir).desired_width(200.0));
+        // Narrow enough that the row with Choose… fits the side panel's default width (a wider row
+        // would widen the panel and move the image when this section opens).
+        ui.add(egui::TextEdit::singleline(&mut state.persisted.export_dir).desired_width(170.0));
+        if ui
+            .button("Choose…")
+            .on_hover_text("choose the folder in the desktop's file dialog")
+            .clicked()
+        {
+            state.actions.push(Action::Browse(Purpose::ExportFolder));
+        }
     });
     ui.horizontal_wrapped(|ui| {
         if ui

@@ -240,6 +240,8 @@ pub struct PixelProbe {
 #[derive(Clone, Debug, PartialEq)]
 pub enum Action {
     OpenScene(String),
+    /// Open the desktop's file dialog for this.
+    Browse(super::dialog::Purpose),
     ResetCamera,
     TogglePause,
     PinReference,
