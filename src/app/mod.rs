@@ -7,6 +7,7 @@
 
 pub mod bench;
 pub mod camera_control;
+pub mod dialog;
 pub mod display;
 pub mod export;
 pub mod feed;
@@ -125,6 +126,11 @@ pub struct ViewerApp {
     bench: Option<bench::Bench>,
     /// How long the last UI pass took on the UI thread (ms), for the benchmark.
     pub last_pass_ms: f64,
+    /// The GPU display's work so far, as of the last frame painted (for tests).
+    pub display_work: display::Work,
+    /// The desktop's file dialogs (Open, the export folder).
+    pub dialogs: dialog::Dialogs,
+    ctx: egui::Context,
 }
 
 fn open_scene(name: &str) -> Result<Scene, String> {
@@ -185,7 +191,10 @@ impl ViewerApp {
             }
             None => false,
         };
-        let bench = opts.bench.clone().map(bench::Bench::new);
+        let bench = opts
+            .bench
+            .clone()
+            .map(|out| bench::Bench::new(out, cc.egui_ctx.clone()));
         cc.egui_ctx
             .send_viewport_cmd(egui::ViewportCommand::Title(format!(
                 "bidirlab — {}",
@@ -204,6 +213,9 @@ impl ViewerApp {
             clock: FrameClock::default(),
             bench,
             last_pass_ms: 0.0,
+            display_work: display::Work::default(),
+            dialogs: dialog::Dialogs::default(),
+            ctx: cc.egui_ctx.clone(),
         })
     }
 
@@ -303,6 +315,28 @@ impl ViewerApp {
                 match spawned {
                     Ok(_) => self.loading = Some((name, rx)),
                     Err(e) => self.state.error(format!("cannot load {name}: {e}")),
+                }
+            }
+            Action::Browse(purpose) => {
+                let folder = match purpose {
+                    dialog::Purpose::OpenScene => {
+                        let typed = PathBuf::from(self.state.scene_field.trim());
+                        typed
+                            .parent()
+                            .map(|p| p.to_path_buf())
+                            .filter(|p| p.is_dir())
+                    }
+                    dialog::Purpose::ExportFolder => Some(export_dir.clone()),
+                }
+                .or_else(|| std::env::current_dir().ok());
+                let ctx = self.ctx.clone();
+                let asked = self
+                    .dialogs
+                    .ask(dialog::Request { purpose, folder }, move || {
+                        ctx.request_repaint()
+                    });
+                if let Err(e) = asked {
+                    self.state.error(e);
                 }
             }
             Action::ResetCamera => self.state.camera.reset(),
@@ -423,6 +457,37 @@ impl ViewerApp {
         }
     }
 
+    /// The answer of a file dialog: a scene opens, a folder becomes the export folder; with
+    /// no dialog to be had, the message says so and the typed paths remain.
+    fn poll_dialog(&mut self) {
+        let Some((purpose, outcome)) = self.dialogs.poll() else {
+            return;
+        };
+        match (purpose, outcome) {
+            (dialog::Purpose::OpenScene, dialog::Outcome::Picked(p)) => {
+                let p = p.display().to_string();
+                self.state.scene_field = p.clone();
+                self.apply(Action::OpenScene(p));
+            }
+            (dialog::Purpose::ExportFolder, dialog::Outcome::Picked(p)) => {
+                self.state.persisted.export_dir = p.display().to_string();
+                self.state.info(format!("exports go to {}", p.display()));
+            }
+            (_, dialog::Outcome::Cancelled) => {}
+            (purpose, dialog::Outcome::Unavailable(why)) => {
+                // What to do first: the reason (rfd's, often long) may not fit the line.
+                let way = match purpose {
+                    dialog::Purpose::OpenScene => {
+                        "type the scene's path and press Open, or drop the file on the window"
+                    }
+                    dialog::Purpose::ExportFolder => "type the folder in the field",
+                };
+                self.state
+                    .error(format!("no file dialog here: {way} ({why})"));
+            }
+        }
+    }
+
     fn poll_loading(&mut self, ctx: &egui::Context) {
         let Some((name, rx)) = &self.loading else {
             return;
@@ -530,6 +595,7 @@ impl ViewerApp {
             scene_radius: self.renderer.scene().bounding_sphere().1,
             loading: self.loading.is_some(),
             frame_ms: self.clock.median_ms(),
+            dialog_open: self.dialogs.open().is_some(),
         };
         egui::Panel::top("top").show(ui, |ui| panels::top_bar(ui, &mut self.state, &info));
         egui::Panel::bottom("status").show(ui, |ui| panels::status_bar(ui, &self.state, &info));
@@ -557,12 +623,17 @@ impl ViewerApp {
             if b.done() {
                 ctx.send_viewport_cmd(egui::ViewportCommand::Close);
             }
-            ctx.request_repaint();
+            if b.wants_every_frame() {
+                ctx.request_repaint();
+            }
         }
         for a in std::mem::take(&mut self.state.actions) {
             self.apply(a);
         }
+        self.poll_dialog();
         self.poll_loading(&ctx);
+        // The panels above showed these statistics; `update` takes the poller's newer ones.
+        let shown_finished = self.renderer.stats().finished;
         let want = self.state.desired(self.scene_default());
         let want_b = self
             .state
@@ -583,11 +654,21 @@ impl ViewerApp {
         {
             ctx.send_viewport_cmd(egui::ViewportCommand::Close);
         }
-        // New images wake the UI through the feed; these keep the clocks going between them.
+        // New images wake the UI through the feed, at the pace of `feed::refresh_interval`
+        // while a render only refines: on software rasterisers every frame is CPU taken from
+        // the render. Input wakes it at once. While moving or loading, look every few
+        // milliseconds; while rendering, once a second at least, so the statistics and the end
+        // of a limited render show even when no image comes. A render that has just finished
+        // (seen only now, after the panels drew it as running) gets one more pass, or the
+        // window would show it running until the next input (and `view --bench` would wait
+        // for its end forever).
+        let finished = self.renderer.stats().finished;
         if self.renderer.is_moving() || self.loading.is_some() {
             ctx.request_repaint_after(Duration::from_millis(8));
-        } else if !self.state.paused && !self.renderer.stats().finished {
-            ctx.request_repaint_after(Duration::from_millis(250));
+        } else if !self.state.paused && !finished {
+            ctx.request_repaint_after(Duration::from_secs(1));
+        } else if finished && !shown_finished {
+            ctx.request_repaint();
         }
         if self.opts.print_stats {
             ctx.request_repaint_after(Duration::from_millis(500));
@@ -597,7 +678,17 @@ impl ViewerApp {
 }
 
 impl eframe::App for ViewerApp {
-    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+    fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
+        if let Some(rs) = frame.wgpu_render_state() {
+            if let Some(gpu) = rs
+                .renderer
+                .read()
+                .callback_resources
+                .get::<display::DisplayGpu>()
+            {
+                self.display_work = gpu.work;
+            }
+        }
         self.frame_ui(ui);
     }
 
