@@ -321,8 +321,10 @@ fn smallvcm(o: &BenchOptions, binary: &Path, threads: usize) -> Result<(), Strin
     );
     // Russian roulette from the first bounce, as SmallVCM's (which survives with the surface's
     // reflectance: ours with β's, the same on these Lambertian walls); bdpt without its
-    // per-strategy layers, which SmallVCM does not make.
-    let pairs: [(&str, &str, &[&str]); 7] = [
+    // per-strategy layers, which SmallVCM does not make. `photon` is SmallVCM's ppm as its own
+    // integrator (one photon per pixel, radius 0.003 of the scene's, Russian roulette on the
+    // reflectance from the first bounce, as SmallVCM; its radius schedule is Hachisuka's).
+    let pairs: [(&str, &str, &[&str]); 8] = [
         ("pt", "mis", &["rr_depth=1"]),
         ("lt", "light", &["rr_depth=1"]),
         ("bpt", "bdpt", &["rr_depth=1", "strategy_depth=0"]),
@@ -330,6 +332,7 @@ fn smallvcm(o: &BenchOptions, binary: &Path, threads: usize) -> Result<(), Strin
         ("vcm", "vcm", &["rr_depth=1", "mode=vcm"]),
         ("bpm", "vcm", &["rr_depth=1", "mode=bpm"]),
         ("ppm", "vcm", &["rr_depth=1", "mode=ppm"]),
+        ("ppm", "photon", &["alpha=0.75"]),
     ];
     let pixels = (SIZE * SIZE) as f64;
     for (alg, ours, params) in pairs {
