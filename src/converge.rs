@@ -1087,8 +1087,9 @@ pub struct SummaryRow {
     pub overhead: f64,
 }
 
-/// Every run against the common target: the largest final relMSE among the runs, the one
-/// error every run reached within the time.
+/// Every run against the common target: the largest final relMSE among the runs (capped at
+/// the lowest first-checkpoint relMSE, so every run that reaches it crosses it in its
+/// measured range), the one error every run that converges reached within the time.
 #[derive(Clone, Debug)]
 pub struct Summary {
     pub target_rel_mse: Option<f64>,
@@ -1098,10 +1099,19 @@ pub struct Summary {
 impl Summary {
     pub fn from_curves<'a>(curves: impl IntoIterator<Item = &'a Curve>) -> Summary {
         let curves: Vec<&Curve> = curves.into_iter().collect();
-        let target = curves
+        // The worst final error, but no higher than the lowest first checkpoint: a run that is
+        // below the target from its first checkpoint would need its time extrapolated (and a
+        // biased run's plateau, which can be the worst final error, would put the target where
+        // the others were at time ~0). A run that never gets down to it says so (None).
+        let worst_final = curves
             .iter()
             .filter_map(|c| c.points().last().map(|p| p.1))
             .fold(None, |m: Option<f64>, e| Some(m.map_or(e, |m| m.max(e))));
+        let lowest_first = curves
+            .iter()
+            .filter_map(|c| c.points().next().map(|p| p.1))
+            .fold(f64::INFINITY, f64::min);
+        let target = worst_final.map(|w| w.min(lowest_first));
         let times: Vec<Option<TimeToTarget>> = curves
             .iter()
             .map(|c| target.and_then(|t| c.time_to(t)))
@@ -1255,6 +1265,14 @@ mod tests {
         assert!((s.rows[0].time_to_target.unwrap().seconds - 1.0).abs() < 1e-9);
         assert!((s.rows[1].ratio.unwrap() - 4.0).abs() < 1e-9);
         assert_eq!(s.fastest().unwrap().label, "t");
+        // A biased run's plateau above where another run started: the target drops to that
+        // first checkpoint, and the plateau never reaches it (no time extrapolated to ~0).
+        let mut plateau = curve(&[(1.0, 3.0), (2.0, 2.9), (4.0, 2.9)]);
+        plateau.label = "plateau".into();
+        let s = Summary::from_curves([&fast, &plateau]);
+        assert_eq!(s.target_rel_mse, Some(1.0));
+        assert!(s.rows[1].time_to_target.is_none() && s.rows[1].ratio.is_none());
+        assert!((s.rows[0].time_to_target.unwrap().seconds - 1.0).abs() < 1e-9);
         // No usable checkpoint anywhere: no target, no NaN.
         let s = Summary::from_curves([&Curve::new("a")]);
         assert_eq!(s.target_rel_mse, None);

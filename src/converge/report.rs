@@ -32,8 +32,19 @@ pub enum Expectation {
     Biased(&'static str),
 }
 
-/// What theory says of the named integrator's slope. Every integrator not listed is unbiased.
-pub fn expectation(name: &str) -> Expectation {
+/// What theory says of the named integrator's slope with these parameters. Every integrator
+/// not listed is unbiased.
+pub fn expectation(name: &str, params: &[(String, String)]) -> Expectation {
+    let param = |key: &str| {
+        params
+            .iter()
+            .find(|(k, _)| k == key)
+            .map(|(_, v)| v.as_str())
+    };
+    let clamped = param("clamp")
+        .and_then(|v| v.parse::<f64>().ok())
+        .is_some_and(|c| c > 0.0);
+    let compensated = param("compensate") == Some("on");
     match name {
         "photon" | "photon_mapping" | "ppm" | "sppm" | "pm" => Expectation::Consistent(
             "progressive photon mapping shrinks its radius as it goes, trading bias against variance, so its error \
@@ -43,8 +54,10 @@ pub fn expectation(name: &str) -> Expectation {
             "vertex merging is photon mapping inside BDPT: its shrinking radius leaves a bias that fades slower \
              than the variance, so the slope lies between −2/3 and −1",
         ),
-        "vpl" | "instant_radiosity" | "ir" => Expectation::Biased(
-            "virtual point lights clamp their contributions to hide the singularity near each light, a bias \
+        // Unclamped VPLs are unbiased (Keller 1997), and so are clamped ones with Kollig and
+        // Keller's compensation; a clamp alone leaves a bias.
+        "vpl" | "instant_radiosity" | "ir" if clamped && !compensated => Expectation::Biased(
+            "clamped virtual point lights give up the light near each VPL to hide the singularity, a bias \
              that more samples do not remove, so the curve levels off",
         ),
         _ => Expectation::Unbiased,
@@ -256,11 +269,32 @@ pub fn paragraph(res: &SceneResult) -> String {
             );
         }
     }
+    let never: Vec<&str> = s
+        .rows
+        .iter()
+        .filter(|r| r.time_to_target.is_none())
+        .map(|r| r.label.as_str())
+        .collect();
+    if !never.is_empty() {
+        let _ = write!(
+            p,
+            "{} never reach{} it in the time (the common relMSE is at most every run's first checkpoint, \
+             so that no time is extrapolated). ",
+            never.join(", "),
+            if never.len() == 1 { "es" } else { "" }
+        );
+    }
 
     let naive = row(s, "naive");
     let light_sampler = row(s, "nee").or_else(|| row(s, "mis"));
     if let (Some(n), Some(l)) = (naive, light_sampler) {
-        if let (Some(rn), Some(rl)) = (n.ratio, l.ratio) {
+        if f.area_lights == 0 && f.delta_lights > 0 {
+            p.push_str(
+                "Every light is a delta light (a point, spot or directional light): no BSDF-sampled direction \
+                 can ever hit one, so naive renders nothing but what emitters it sees, and every light a camera \
+                 path gets comes from a shadow ray to the light. ",
+            );
+        } else if let (Some(rn), Some(rl)) = (n.ratio, l.ratio) {
             let small = f.light_area_fraction < 0.02;
             let _ = write!(
                 p,
@@ -356,12 +390,17 @@ fn slope_sentences(res: &SceneResult) -> String {
             .iter()
             .find(|x| x.label == r.label)
             .map_or(r.label.as_str(), |x| x.settings.integrator.as_str());
+        let params = res
+            .runs
+            .iter()
+            .find(|x| x.label == r.label)
+            .map_or(&[][..], |x| x.settings.params.as_slice());
         let Some(fit) = r.fit else { continue };
         let floor_limited = res
             .info
             .reference_floor
             .is_some_and(|fl| r.rel_mse < 3.0 * fl);
-        match expectation(name) {
+        match expectation(name, params) {
             Expectation::Unbiased => {
                 if (fit.slope + 1.0).abs() <= 0.15 {
                     near.push(format!("{} {:.2}", r.label, fit.slope));
@@ -843,9 +882,12 @@ mod tests {
         let r = result("box", SceneFeatures::default(), vec![bent]);
         let p = slope_sentences(&r);
         assert!(p.contains("throughput changed"), "{p}");
-        let photon = expectation("photon");
+        let photon = expectation("photon", &[]);
         assert!(matches!(photon, Expectation::Consistent(_)));
-        assert_eq!(expectation("bdpt"), Expectation::Unbiased);
+        assert_eq!(expectation("bdpt", &[]), Expectation::Unbiased);
+        assert_eq!(expectation("vpl", &[]), Expectation::Unbiased);
+        let clamp = [("clamp".to_string(), "0.1".to_string())];
+        assert!(matches!(expectation("vpl", &clamp), Expectation::Biased(_)));
         assert!(!strategy("mis").is_empty() && !strategy("no-such").contains("NaN"));
     }
 }
