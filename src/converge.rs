@@ -886,9 +886,13 @@ impl Live {
     }
 
     /// Lets the session render until `until` render seconds (by a wall-clock bound that never
-    /// oversleeps it) or, with `first_pass`, until every pixel has a sample if that is sooner;
-    /// then pauses it.
-    fn render_until(&mut self, until: f64, first_pass: bool) -> Result<(), String> {
+    /// oversleeps it) or until `enough` says so of its statistics, if that is sooner; then
+    /// pauses it.
+    fn render_until(
+        &mut self,
+        until: f64,
+        enough: impl Fn(&crate::session::Stats) -> bool,
+    ) -> Result<(), String> {
         let t0 = Instant::now();
         let starts = self.session.pass_starts();
         self.session.resume();
@@ -903,19 +907,27 @@ impl Live {
         let resumed = Instant::now();
         loop {
             let estimate = self.elapsed + resumed.elapsed().as_secs_f64();
-            if estimate >= until || (first_pass && self.session.stats().spp >= 1) {
+            if estimate >= until || enough(&self.session.stats()) {
                 break;
             }
-            let nap = if first_pass {
-                0.0005
-            } else {
-                (until - estimate).min(0.02)
-            };
+            // Short naps: `enough` may come at any moment, and turns are tens of milliseconds.
+            let nap = (until - estimate).clamp(0.0, 0.001);
             std::thread::sleep(Duration::from_secs_f64(nap));
         }
         self.session.pause_and_wait();
         self.elapsed = self.session.stats().elapsed;
         self.wall += t0.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// After a turn that rendered nothing (from `before` samples), renders on until a pass is
+    /// done. A pass counts only whole once its light phase has run (light sub-paths are
+    /// traced before any pixel gets a sample), and a pause ends it unfinished: a pass longer
+    /// than the turns would be cut short at every turn for ever.
+    fn finish_a_pass(&mut self, before: u64, time: f64) -> Result<(), String> {
+        if self.session.stats().samples == before {
+            self.render_until(self.elapsed + time, |s| s.samples > before)?;
+        }
         Ok(())
     }
 
@@ -992,7 +1004,9 @@ pub fn run_all(
         if live.curve.checkpoints.is_empty() {
             // The first checkpoint comes once every pixel has a sample: before that the image
             // has black bands, and its error says nothing about the integrator.
-            live.render_until(live.elapsed + slice, true)?;
+            let before = live.session.stats().samples;
+            live.render_until(live.elapsed + slice, |s| s.spp >= 1)?;
+            live.finish_a_pass(before, opts.time)?;
             if live.session.stats().spp < 1 {
                 if live.elapsed >= 0.5 * opts.time {
                     return Err(live.too_slow(live.elapsed, opts.time));
@@ -1016,7 +1030,9 @@ pub fn run_all(
         let due = live.schedule[live.next];
         let slice_end = live.elapsed + slice;
         let at_checkpoint = slice_end >= due;
-        live.render_until(due.min(slice_end), false)?;
+        let before = live.session.stats().samples;
+        live.render_until(due.min(slice_end), |_| false)?;
+        live.finish_a_pass(before, opts.time)?;
         if !at_checkpoint {
             continue;
         }

@@ -464,3 +464,37 @@ fn zero_error_runs_write_no_nan() {
     assert!(Path::new(&dir.join("convergence.png")).is_file());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A pass longer than a turn: `vcm` tracing 300 000 light sub-paths a pass at 16×16 needs far
+/// more than the 50 ms turns `run_all` takes, and a pause ends a pass unfinished (its light
+/// phase comes before any pixel gets a sample). Each turn that renders nothing goes on until a
+/// pass is done, so the runs finish with their checkpoints instead of being cut short for
+/// ever (the report once hung on `door` this way under load).
+#[test]
+fn passes_longer_than_a_turn_still_progress() {
+    let _timing = timing_lock();
+    let scene = Arc::new(builtin::open("cornell-box").unwrap());
+    let reference = Reference::new(LayerImage::new(16, 16), "black");
+    let opts = ConvergeOptions {
+        time: 1.5,
+        checkpoints: MIN_CHECKPOINTS,
+    };
+    let runs: Vec<(String, RenderSettings)> = [("mis", None), ("vcm", Some("300000"))]
+        .into_iter()
+        .map(|(name, paths)| {
+            let mut s = RenderSettings::new(name, 16, 16);
+            if let Some(p) = paths {
+                s = s.with_param("light_paths", p);
+            }
+            (name.to_string(), s)
+        })
+        .collect();
+    let t0 = std::time::Instant::now();
+    let results =
+        bidirlab::converge::run_all(scene, &runs, &reference, &opts, &mut |_, _| {}).unwrap();
+    println!("both runs in {:.1} s", t0.elapsed().as_secs_f64());
+    for r in &results {
+        println!("{}: {} checkpoints, {} spp", r.label, r.curve.checkpoints.len(), r.stats.spp);
+        assert!(r.curve.checkpoints.len() >= 2, "{}", r.label);
+    }
+}
