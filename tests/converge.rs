@@ -494,7 +494,12 @@ fn passes_longer_than_a_turn_still_progress() {
         bidirlab::converge::run_all(scene, &runs, &reference, &opts, &mut |_, _| {}).unwrap();
     println!("both runs in {:.1} s", t0.elapsed().as_secs_f64());
     for r in &results {
-        println!("{}: {} checkpoints, {} spp", r.label, r.curve.checkpoints.len(), r.stats.spp);
+        println!(
+            "{}: {} checkpoints, {} spp",
+            r.label,
+            r.curve.checkpoints.len(),
+            r.stats.spp
+        );
         assert!(r.curve.checkpoints.len() >= 2, "{}", r.label);
     }
 }

@@ -305,13 +305,16 @@ fn ours_blocks(films: &[Arc<Film>], block: u32, mask: &Mask) -> Ours {
             blocks: film_blocks(film, block, mask),
             each: vec![],
         },
-        _ => Ours {
-            blocks: batch_blocks(films, block, mask),
-            each: films
+        _ => {
+            let each: Vec<BlockImage> = films
                 .iter()
                 .map(|f| blocks(&f.snapshot(0), None, block, mask))
-                .collect(),
-        },
+                .collect();
+            Ours {
+                blocks: batch_blocks(&each),
+                each,
+            }
+        }
     }
 }
 

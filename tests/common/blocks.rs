@@ -181,17 +181,14 @@ pub fn film_blocks(film: &Film, block: u32, mask: &Mask) -> BlockImage {
     )
 }
 
-/// Block means of independent renders of one configuration (different seeds), with each
+/// Block means of independent renders of one configuration (different seeds; `each` their
+/// own block means, from [`blocks`] without variances), with each
 /// block's variance of the mean taken from the spread of the renders' block means. For the
 /// methods whose pixels share light-path products within a pass (a pass's VPLs or photon map
 /// light every pixel), pixel errors are correlated across a block, so the per-pixel variance
 /// of [`film_blocks`] would understate a block's error; independent renders do not.
-pub fn batch_blocks(films: &[std::sync::Arc<Film>], block: u32, mask: &Mask) -> BlockImage {
-    assert!(films.len() >= 2, "a spread needs two renders or more");
-    let each: Vec<BlockImage> = films
-        .iter()
-        .map(|f| blocks(&f.snapshot(0), None, block, mask))
-        .collect();
+pub fn batch_blocks(each: &[BlockImage]) -> BlockImage {
+    assert!(each.len() >= 2, "a spread needs two renders or more");
     let n = each.len() as f64;
     let mut out = BlockImage {
         blocks_x: each[0].blocks_x,
