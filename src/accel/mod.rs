@@ -2,8 +2,10 @@
 //! Ylitie et al. 2017), built in parallel with PLOC.
 //!
 //! obvhs builds the tree; the traversal (`traverse.rs`) is that paper's loop with the leaf
-//! primitives of a node tested eight at a time (`triangles.rs`), and, while the tree is small
-//! enough to stay in cache, child boxes decoded to floats once (`wide_node.rs`).
+//! primitives of a node tested eight at a time (`triangles.rs`) and conservative box tests
+//! (`wide_node.rs`), whose child boxes are decoded to floats once while the tree is small
+//! enough to stay in cache. Box and triangle tests are both watertight: a ray aimed at a
+//! shared edge or vertex of a closed mesh never passes through (`watertight_tests.rs`).
 //!
 //! Robustness without light leaks or acne: rays leave a surface from a point pushed off along
 //! the geometric normal by a few ulps of its magnitude ([`offset_origin`]), and every query skips
@@ -15,10 +17,9 @@ mod triangles;
 mod wide_node;
 
 use crate::scene::Triangle;
-use glam::{Vec3, Vec3A};
+use glam::Vec3;
 use obvhs::cwbvh::node::CwBvhNode;
 use obvhs::cwbvh::CwBvh;
-use obvhs::ray::Ray;
 use obvhs::BvhBuildParams;
 use std::time::Duration;
 use traverse::{octant_inv4, traverse};
@@ -184,9 +185,9 @@ impl Accel {
         meets: &impl Fn(u32, f32, f32) -> bool,
     ) -> Option<Hit> {
         // −0.0 components become +0.0 (x + 0 is x for every other x): the box tests take a
-        // component's sign from `< 0.0` for the near plane but obvhs's `safe_inverse` gives −0.0
-        // the reciprocal −1/ε, so an axis-aligned ray such as a directional light's straight
-        // down, (−0, −1, −0), had its near and far planes swapped and missed everything.
+        // component's sign from `< 0.0` for the near plane, so its reciprocal must be +MAX, not
+        // −MAX; with −0.0 an axis-aligned ray such as a directional light's straight down,
+        // (−0, −1, −0), had its near and far planes swapped and missed everything.
         let dir = dir + Vec3::ZERO;
         #[cfg(target_arch = "x86_64")]
         if crate::simd::has_avx2_fma() {
@@ -207,19 +208,15 @@ impl Accel {
         meets: &impl Fn(u32, f32, f32) -> bool,
     ) -> Option<Hit> {
         // SAFETY: this function runs only where the processor has AVX2 and FMA.
-        let blocks = unsafe { triangles::x86::Avx2Blocks::new(origin, dir, skip) };
-        if self.wide.is_empty() {
-            let nodes = CompressedNodes::new(origin, dir);
-            self.query_with::<ANY>(dir, t_max, &nodes, &blocks, meets)
-        } else {
-            // SAFETY: as above.
-            let nodes = unsafe { wide_node::DecodedNodes::new(&self.wide, origin, dir) };
-            self.query_with::<ANY>(dir, t_max, &nodes, &blocks, meets)
-        }
+        let ray = triangles::ShearedRay::new(origin, dir);
+        let blocks = unsafe { triangles::x86::Avx2Blocks::new(&ray, skip) };
+        // SAFETY: as above.
+        let nodes = unsafe { wide_node::Avx2Nodes::new(&self.wide, origin, dir) };
+        self.query_with::<ANY>(dir, t_max, &nodes, &blocks, meets)
     }
 
-    /// The query with obvhs's compressed-node test and the portable triangle test: the path
-    /// for processors without AVX2, and the baseline the fast path is tested against.
+    /// The query with the portable node and triangle tests: the path for processors without
+    /// AVX2, and the baseline the fast path is tested against.
     fn query_portable<const ANY: bool>(
         &self,
         origin: Vec3,
@@ -229,8 +226,11 @@ impl Accel {
         meets: &impl Fn(u32, f32, f32) -> bool,
     ) -> Option<Hit> {
         let dir = dir + Vec3::ZERO; // −0.0 to +0.0, as in `query`
-        let blocks = PortableBlocks { origin, dir, skip };
-        let nodes = CompressedNodes::new(origin, dir);
+        let blocks = PortableBlocks {
+            ray: triangles::ShearedRay::new(origin, dir),
+            skip,
+        };
+        let nodes = wide_node::PortableNodes::new(origin, dir);
         self.query_with::<ANY>(dir, t_max, &nodes, &blocks, meets)
     }
 
@@ -320,34 +320,9 @@ trait BlockTest {
     ) -> Option<triangles::LaneHit>;
 }
 
-/// obvhs's test on the compressed boxes.
-struct CompressedNodes(Ray);
-
-impl CompressedNodes {
-    #[inline(always)]
-    fn new(origin: Vec3, dir: Vec3) -> Self {
-        CompressedNodes(Ray::new(
-            Vec3A::from(origin),
-            Vec3A::from(dir),
-            0.0,
-            f32::INFINITY,
-        ))
-    }
-}
-
-impl NodeTest for CompressedNodes {
-    #[inline(always)]
-    fn hit_mask(&self, _: usize, node: &CwBvhNode, t_max: f32, oct_inv4: u32) -> u32 {
-        let mut ray = self.0;
-        ray.tmax = t_max;
-        node.intersect_ray(&ray, oct_inv4)
-    }
-}
-
 /// The portable block test, skipping the triangles in `skip`.
 struct PortableBlocks {
-    origin: Vec3,
-    dir: Vec3,
+    ray: triangles::ShearedRay,
     skip: [u32; 2],
 }
 
@@ -359,7 +334,7 @@ impl BlockTest for PortableBlocks {
         lanes: u32,
         t_max: f32,
     ) -> Option<triangles::LaneHit> {
-        triangles::closest_in_block::<ANY>(block, lanes, self.origin, self.dir, t_max, self.skip)
+        triangles::closest_in_block::<ANY>(block, lanes, &self.ray, t_max, self.skip)
     }
 }
 
@@ -486,11 +461,12 @@ mod tests {
         let rays = crate::bench::random_rays(&scene, 10_000, 9);
         let brute_force = |o: Vec3, d: Vec3, t_max: f32| {
             let mut nearest = t_max;
+            let ray = triangles::ShearedRay::new(o, d + Vec3::ZERO);
             for (i, t) in scene.triangles.iter().enumerate() {
                 let mut block = TriangleBlock::default();
                 block.set(0, t.p, i as u32);
                 if let Some(h) =
-                    triangles::closest_in_block::<false>(&block, 1, o, d, nearest, [NO_TRIANGLE; 2])
+                    triangles::closest_in_block::<false>(&block, 1, &ray, nearest, [NO_TRIANGLE; 2])
                 {
                     nearest = h.t;
                 }
@@ -567,3 +543,6 @@ mod tests {
         assert!(!accel.occluded(Vec3::ZERO, Vec3::Z, 1e9, NO_TRIANGLE, NO_TRIANGLE));
     }
 }
+
+#[cfg(test)]
+mod watertight_tests;

@@ -3,7 +3,20 @@
 //! A CWBVH node's leaf children own up to 24 consecutive primitives (Ylitie et al. 2017, §3),
 //! and a node visit reports which of them the ray's box test let through as a 24-bit mask.
 //! Each node's primitives are therefore laid out in blocks of eight lanes, so one visit costs
-//! at most three 8-wide Möller–Trumbore tests instead of a loop over triangles.
+//! at most three 8-wide triangle tests instead of a loop over triangles.
+//!
+//! The test is watertight (Woop, Benthin and Wald, "Watertight Ray/Triangle Intersection",
+//! JCGT 2013): the vertices are moved into a frame where the ray runs along +z from the origin,
+//! and the hit is decided by the signs of three 2D edge functions of the vertices' x and y. A
+//! vertex's sheared coordinates depend on the vertex and the ray alone, so two triangles that
+//! share an edge evaluate its edge function from the same two floats, in the same order, and
+//! get exactly opposite values. A rounded difference of rounded products has the exact sign of
+//! the exact difference of those products or is zero (rounding is monotonic), and a zero counts
+//! as inside: so no ray through a shared edge or vertex can pass between the triangles.
+//! Möller–Trumbore, used before, computes each triangle's barycentrics from its own edge
+//! vectors, and a ray through a shared edge could be outside both by a rounding error.
+//! (The paper's double-precision re-test of zero edge functions only sharpens which of the
+//! triangles on an edge is reported; the closest-hit query takes either.)
 //!
 //! The portable test ([`closest_in_block`]) and the AVX2 one (`x86`) do the
 //! same IEEE operations in the same order (no fused multiply-adds), so both find the same hits,
@@ -14,19 +27,14 @@ use glam::Vec3;
 /// Lanes per block.
 pub const LANES: usize = 8;
 
-/// Eight triangles in the layout of Möller–Trumbore ("Fast, Minimum Storage Ray/Triangle
-/// Intersection", 1997), as madmann91's `bvh` and obvhs's `RtTriangle` keep them: a vertex,
-/// two edges and their cross product. Unused lanes are all zeros, which no ray can hit.
+/// Eight triangles by their vertices, a row per coordinate. Unused lanes are all zeros: a
+/// triangle with no area, which no ray can hit (its edge functions are all zero, so is its
+/// determinant).
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(32))]
 pub struct TriangleBlock {
-    v0: [[f32; LANES]; 3],
-    /// v0 − v1
-    e1: [[f32; LANES]; 3],
-    /// v2 − v0
-    e2: [[f32; LANES]; 3],
-    /// e1 × e2 (minus the geometric normal, unnormalised)
-    ng: [[f32; LANES]; 3],
+    /// Vertex k of each lane, `p[k][axis][lane]`.
+    p: [[[f32; LANES]; 3]; 3],
     /// Scene triangle index of each lane.
     pub id: [u32; LANES],
 }
@@ -34,10 +42,7 @@ pub struct TriangleBlock {
 impl Default for TriangleBlock {
     fn default() -> Self {
         TriangleBlock {
-            v0: [[0.0; LANES]; 3],
-            e1: [[0.0; LANES]; 3],
-            e2: [[0.0; LANES]; 3],
-            ng: [[0.0; LANES]; 3],
+            p: [[[0.0; LANES]; 3]; 3],
             id: [u32::MAX; LANES],
         }
     }
@@ -53,43 +58,92 @@ pub struct LaneHit {
     pub b2: f32,
 }
 
+/// A ray in the watertight test's terms (Woop et al. 2013, §3): `k` = (kx, ky, kz), where kz is
+/// the axis along which the direction is largest; the origin's coordinates in that order; and
+/// the shear (sx, sy) that takes the direction to the z axis, with sz scaling it to unit length
+/// along it.
+#[derive(Clone, Copy, Debug)]
+pub struct ShearedRay {
+    pub k: [usize; 3],
+    pub origin: [f32; 3],
+    pub shear: [f32; 3],
+}
+
+impl ShearedRay {
+    #[inline(always)]
+    pub fn new(origin: Vec3, dir: Vec3) -> Self {
+        let a = dir.abs();
+        // The paper's winding swap (kx and ky exchanged where d[kz] < 0) matters only for
+        // back-face culling: both faces count here. Written out, not indexed, so no bounds
+        // checks are left in the query.
+        let k = if a.x >= a.y && a.x >= a.z {
+            [1, 2, 0]
+        } else if a.y >= a.z {
+            [2, 0, 1]
+        } else {
+            [0, 1, 2]
+        };
+        let permute = |v: Vec3| match k[2] {
+            0 => [v.y, v.z, v.x],
+            1 => [v.z, v.x, v.y],
+            _ => [v.x, v.y, v.z],
+        };
+        let d = permute(dir);
+        ShearedRay {
+            k,
+            origin: permute(origin),
+            shear: [d[0] / d[2], d[1] / d[2], 1.0 / d[2]],
+        }
+    }
+}
+
 impl TriangleBlock {
     /// Stores triangle `p` (scene index `id`) in `lane`.
     pub fn set(&mut self, lane: usize, p: [Vec3; 3], id: u32) {
-        let e1 = p[0] - p[1];
-        let e2 = p[2] - p[0];
-        let ng = e1.cross(e2);
-        for a in 0..3 {
-            self.v0[a][lane] = p[0][a];
-            self.e1[a][lane] = e1[a];
-            self.e2[a][lane] = e2[a];
-            self.ng[a][lane] = ng[a];
+        for (k, vertex) in p.iter().enumerate() {
+            for a in 0..3 {
+                self.p[k][a][lane] = vertex[a];
+            }
         }
         self.id[lane] = id;
     }
 
-    /// Möller–Trumbore on one lane: the distance and barycentrics of a hit in front of the
+    /// The watertight test on one lane: the distance and barycentrics of a hit in front of the
     /// origin (t > 0), before any t_max or lane mask.
     #[inline(always)]
-    fn lane(&self, lane: usize, o: Vec3, d: Vec3) -> Option<(f32, f32, f32)> {
-        let at = |m: &[[f32; LANES]; 3]| Vec3::new(m[0][lane], m[1][lane], m[2][lane]);
-        let (v0, e1, e2, ng) = (at(&self.v0), at(&self.e1), at(&self.e2), at(&self.ng));
-        // glam's scalar `Vec3` computes dot and cross products as the 8-wide test does (no
-        // fused multiply-adds, the same order): `portable_and_avx2_block_tests_agree` holds
-        // them to it.
-        let c = v0 - o;
-        let r = d.cross(c);
-        let inv_det = 1.0 / ng.dot(d);
-        let u = r.dot(e2) * inv_det;
-        let v = r.dot(e1) * inv_det;
-        let w = 1.0 - u - v;
-        // One sign test for all three (a −0.0 counts as outside, as in obvhs).
-        let outside = (u.to_bits() | v.to_bits() | w.to_bits()) & 0x8000_0000 != 0;
-        if outside || inv_det == 0.0 || !inv_det.is_finite() {
+    fn lane(&self, lane: usize, ray: &ShearedRay) -> Option<(f32, f32, f32)> {
+        let [kx, ky, kz] = ray.k;
+        let [sx, sy, sz] = ray.shear;
+        // Vertex k relative to the origin, sheared: (x, y) in the ray's plane, z along the
+        // axis kz (not yet scaled by sz).
+        let [ox, oy, oz] = ray.origin;
+        let sheared = |k: usize| {
+            let z = self.p[k][kz][lane] - oz;
+            (
+                (self.p[k][kx][lane] - ox) - sx * z,
+                (self.p[k][ky][lane] - oy) - sy * z,
+                z,
+            )
+        };
+        let (ax, ay, az) = sheared(0);
+        let (bx, by, bz) = sheared(1);
+        let (cx, cy, cz) = sheared(2);
+        // Edge functions: u of edge BC (vertex 0's weight), v of CA, w of AB.
+        let u = cx * by - cy * bx;
+        let v = ax * cy - ay * cx;
+        let w = bx * ay - by * ax;
+        let negative = u < 0.0 || v < 0.0 || w < 0.0;
+        let positive = u > 0.0 || v > 0.0 || w > 0.0;
+        let det = u + v + w;
+        if (negative && positive) || det == 0.0 {
             return None;
         }
-        let t = ng.dot(c) * inv_det;
-        (t > 0.0).then_some((t, u, v))
+        let inv_det = 1.0 / det;
+        // The paper scales each z by sz before this sum; scaling the sum once is the same
+        // distance for two fewer products per lane.
+        let t = (u * az + v * bz + w * cz) * (sz * inv_det);
+        // A NaN (a non-finite vertex) fails this comparison too.
+        (t > 0.0).then_some((t, v * inv_det, w * inv_det))
     }
 }
 
@@ -99,8 +153,7 @@ impl TriangleBlock {
 pub fn closest_in_block<const ANY: bool>(
     block: &TriangleBlock,
     lanes: u32,
-    o: Vec3,
-    d: Vec3,
+    ray: &ShearedRay,
     t_max: f32,
     skip: [u32; 2],
 ) -> Option<LaneHit> {
@@ -110,7 +163,7 @@ pub fn closest_in_block<const ANY: bool>(
         if skip.contains(&block.id[lane]) {
             continue;
         }
-        if let Some((t, b1, b2)) = block.lane(lane, o, d) {
+        if let Some((t, b1, b2)) = block.lane(lane, ray) {
             if t < limit {
                 limit = t;
                 best = Some(LaneHit { lane, t, b1, b2 });
@@ -146,94 +199,100 @@ pub mod x86 {
     //! They are `inline(always)` rather than `target_feature` so that they melt into the
     //! AVX2 query that calls them (a `target_feature` function cannot be forced inline).
 
-    use super::{LaneHit, TriangleBlock, LANES};
-    use glam::Vec3;
+    use super::{LaneHit, ShearedRay, TriangleBlock, LANES};
     use std::arch::x86_64::*;
 
-    /// A ray's origin and direction broadcast to eight lanes, once per query.
+    /// A ray's sheared frame broadcast to eight lanes, once per query: the origin's
+    /// coordinates and the shear in the order kx, ky, kz.
     pub struct RayLanes {
+        k: [usize; 3],
         o: [__m256; 3],
-        d: [__m256; 3],
+        s: [__m256; 3],
     }
 
     impl RayLanes {
         /// # Safety
         /// The processor must have AVX2 and FMA.
         #[inline(always)]
-        pub unsafe fn new(o: Vec3, d: Vec3) -> Self {
+        pub unsafe fn new(ray: &ShearedRay) -> Self {
+            let k = ray.k;
+            let [sx, sy, sz] = ray.shear;
+            let [ox, oy, oz] = ray.origin;
             RayLanes {
-                o: [
-                    _mm256_set1_ps(o.x),
-                    _mm256_set1_ps(o.y),
-                    _mm256_set1_ps(o.z),
-                ],
-                d: [
-                    _mm256_set1_ps(d.x),
-                    _mm256_set1_ps(d.y),
-                    _mm256_set1_ps(d.z),
-                ],
+                k,
+                o: [_mm256_set1_ps(ox), _mm256_set1_ps(oy), _mm256_set1_ps(oz)],
+                s: [_mm256_set1_ps(sx), _mm256_set1_ps(sy), _mm256_set1_ps(sz)],
             }
         }
     }
 
+    /// Vertex `k` of eight lanes relative to the ray's origin, sheared: (x, y) in the ray's
+    /// frame and z unscaled, as [`TriangleBlock::lane`]'s `sheared`.
     #[inline(always)]
-    unsafe fn load(m: &[[f32; LANES]; 3]) -> [__m256; 3] {
+    unsafe fn sheared(b: &TriangleBlock, k: usize, r: &RayLanes) -> (__m256, __m256, __m256) {
         // A TriangleBlock is 32-byte aligned and each row is eight f32s at a multiple of 32
-        // bytes from its start.
-        [
-            _mm256_load_ps(m[0].as_ptr()),
-            _mm256_load_ps(m[1].as_ptr()),
-            _mm256_load_ps(m[2].as_ptr()),
-        ]
-    }
-
-    #[inline(always)]
-    unsafe fn dot(a: &[__m256; 3], b: &[__m256; 3]) -> __m256 {
-        _mm256_add_ps(
-            _mm256_add_ps(_mm256_mul_ps(a[0], b[0]), _mm256_mul_ps(a[1], b[1])),
-            _mm256_mul_ps(a[2], b[2]),
+        // bytes from its start. The axes in `r.k` are 0, 1 and 2 by construction
+        // (`ShearedRay::new`), so the rows are read unchecked.
+        let rows = &b.p[k];
+        let x = _mm256_load_ps(rows.get_unchecked(r.k[0]).as_ptr());
+        let y = _mm256_load_ps(rows.get_unchecked(r.k[1]).as_ptr());
+        let z = _mm256_load_ps(rows.get_unchecked(r.k[2]).as_ptr());
+        let (x, y, z) = (
+            _mm256_sub_ps(x, r.o[0]),
+            _mm256_sub_ps(y, r.o[1]),
+            _mm256_sub_ps(z, r.o[2]),
+        );
+        (
+            _mm256_sub_ps(x, _mm256_mul_ps(r.s[0], z)),
+            _mm256_sub_ps(y, _mm256_mul_ps(r.s[1], z)),
+            z,
         )
     }
 
+    /// The 2D edge function p.x·q.y − p.y·q.x on eight lanes.
     #[inline(always)]
-    unsafe fn cross(a: &[__m256; 3], b: &[__m256; 3]) -> [__m256; 3] {
-        let m = |i: usize, j: usize| _mm256_mul_ps(a[i], b[j]);
-        [
-            _mm256_sub_ps(m(1, 2), m(2, 1)),
-            _mm256_sub_ps(m(2, 0), m(0, 2)),
-            _mm256_sub_ps(m(0, 1), m(1, 0)),
-        ]
+    unsafe fn edge(px: __m256, py: __m256, qx: __m256, qy: __m256) -> __m256 {
+        _mm256_sub_ps(_mm256_mul_ps(px, qy), _mm256_mul_ps(py, qx))
     }
 
-    /// Möller–Trumbore on all eight lanes: the mask of lanes hit in (0, t_max), their
-    /// distances and barycentrics.
+    /// The watertight test on all eight lanes, as [`TriangleBlock::lane`] does it: the mask of
+    /// lanes hit in (0, t_max), their distances and barycentrics.
     #[inline(always)]
     unsafe fn hits(b: &TriangleBlock, r: &RayLanes, t_max: f32) -> (u32, __m256, __m256, __m256) {
-        let v0 = load(&b.v0);
-        let c = [
-            _mm256_sub_ps(v0[0], r.o[0]),
-            _mm256_sub_ps(v0[1], r.o[1]),
-            _mm256_sub_ps(v0[2], r.o[2]),
-        ];
-        let rr = cross(&r.d, &c);
-        let ng = load(&b.ng);
-        let inv_det = _mm256_div_ps(_mm256_set1_ps(1.0), dot(&ng, &r.d));
-        let u = _mm256_mul_ps(dot(&rr, &load(&b.e2)), inv_det);
-        let v = _mm256_mul_ps(dot(&rr, &load(&b.e1)), inv_det);
-        let w = _mm256_sub_ps(_mm256_sub_ps(_mm256_set1_ps(1.0), u), v);
-        let t = _mm256_mul_ps(dot(&ng, &c), inv_det);
-        let outside = _mm256_movemask_ps(_mm256_or_ps(_mm256_or_ps(u, v), w)) as u32;
-        let abs = _mm256_andnot_ps(_mm256_set1_ps(-0.0), inv_det);
-        let finite = _mm256_cmp_ps::<_CMP_LT_OQ>(abs, _mm256_set1_ps(f32::INFINITY));
-        let nonzero = _mm256_cmp_ps::<_CMP_NEQ_OQ>(inv_det, _mm256_setzero_ps());
-        let in_front = _mm256_cmp_ps::<_CMP_GT_OQ>(t, _mm256_setzero_ps());
+        // Helpers, not closures: a closure is not inlined into this AVX2 code reliably, and
+        // an intrinsic inside one that is not becomes a call (2.2× the instructions).
+        let (ax, ay, az) = sheared(b, 0, r);
+        let (bx, by, bz) = sheared(b, 1, r);
+        let (cx, cy, cz) = sheared(b, 2, r);
+        let u = edge(cx, cy, bx, by);
+        let v = edge(ax, ay, cx, cy);
+        let w = edge(bx, by, ax, ay);
+        // Outside where some edge function is negative and some positive: the smallest below
+        // zero and the largest above it (no NaN can arise from finite vertices and origin).
+        let zero = _mm256_setzero_ps();
+        let negative = _mm256_cmp_ps::<_CMP_LT_OQ>(_mm256_min_ps(_mm256_min_ps(u, v), w), zero);
+        let positive = _mm256_cmp_ps::<_CMP_GT_OQ>(_mm256_max_ps(_mm256_max_ps(u, v), w), zero);
+        let det = _mm256_add_ps(_mm256_add_ps(u, v), w);
+        let inv_det = _mm256_div_ps(_mm256_set1_ps(1.0), det);
+        let t_scaled = _mm256_add_ps(
+            _mm256_add_ps(_mm256_mul_ps(u, az), _mm256_mul_ps(v, bz)),
+            _mm256_mul_ps(w, cz),
+        );
+        let t = _mm256_mul_ps(t_scaled, _mm256_mul_ps(r.s[2], inv_det));
+        let nonzero = _mm256_cmp_ps::<_CMP_NEQ_OQ>(det, zero);
+        let in_front = _mm256_cmp_ps::<_CMP_GT_OQ>(t, zero);
         let in_range = _mm256_cmp_ps::<_CMP_LT_OQ>(t, _mm256_set1_ps(t_max));
         let ok = _mm256_and_ps(
-            _mm256_and_ps(finite, nonzero),
+            _mm256_andnot_ps(_mm256_and_ps(negative, positive), nonzero),
             _mm256_and_ps(in_front, in_range),
         );
-        let mask = _mm256_movemask_ps(ok) as u32 & !outside;
-        (mask, t, u, v)
+        let mask = _mm256_movemask_ps(ok) as u32;
+        (
+            mask,
+            t,
+            _mm256_mul_ps(v, inv_det),
+            _mm256_mul_ps(w, inv_det),
+        )
     }
 
     /// Lanes whose triangle is `id`.
@@ -255,9 +314,9 @@ pub mod x86 {
         /// # Safety
         /// The processor must have AVX2 and FMA.
         #[inline(always)]
-        pub unsafe fn new(o: Vec3, d: Vec3, skip: [u32; 2]) -> Self {
+        pub unsafe fn new(ray: &ShearedRay, skip: [u32; 2]) -> Self {
             Avx2Blocks {
-                lanes: RayLanes::new(o, d),
+                lanes: RayLanes::new(ray),
                 skip,
             }
         }
@@ -389,8 +448,9 @@ mod tests {
     fn portable_block_test_matches_f64_brute_force() {
         let (mut hits, mut close_calls) = (0, 0);
         random_trials(|trial, block, tris, lanes, o, d, t_max, skip| {
-            let portable = closest_in_block::<false>(block, lanes, o, d, t_max, skip);
-            let any = closest_in_block::<true>(block, lanes, o, d, t_max, skip);
+            let ray = ShearedRay::new(o, d);
+            let portable = closest_in_block::<false>(block, lanes, &ray, t_max, skip);
+            let any = closest_in_block::<true>(block, lanes, &ray, t_max, skip);
             assert_eq!(any.is_some(), portable.is_some(), "trial {trial}");
             let planes: Vec<(f64, f64, usize)> = (0..tris.len())
                 .filter(|&l| lanes & (1 << l) != 0 && !skip.contains(&(100 + l as u32)))
@@ -443,11 +503,12 @@ mod tests {
         }
         let mut hits = 0;
         random_trials(|trial, block, _, lanes, o, d, t_max, skip| {
-            let portable = closest_in_block::<false>(block, lanes, o, d, t_max, skip);
-            let first = closest_in_block::<true>(block, lanes, o, d, t_max, skip);
+            let ray = ShearedRay::new(o, d);
+            let portable = closest_in_block::<false>(block, lanes, &ray, t_max, skip);
+            let first = closest_in_block::<true>(block, lanes, &ray, t_max, skip);
             // SAFETY: the processor has AVX2 and FMA (checked above).
             let (simd, simd_first) = unsafe {
-                let r = x86::RayLanes::new(o, d);
+                let r = x86::RayLanes::new(&ray);
                 (
                     x86::closest_in_block::<false>(block, lanes, &r, t_max, skip),
                     x86::closest_in_block::<true>(block, lanes, &r, t_max, skip),
@@ -473,23 +534,22 @@ mod tests {
         block.set(3, quad(-1.0), 30);
         block.set(5, quad(0.0), 50);
         let (o, d) = (Vec3::new(-0.5, -0.5, 2.0), -Vec3::Z);
+        let r = &ShearedRay::new(o, d);
         let none = [u32::MAX; 2];
-        let hit = closest_in_block::<false>(&block, 0xff, o, d, f32::INFINITY, none).unwrap();
+        let hit = closest_in_block::<false>(&block, 0xff, r, f32::INFINITY, none).unwrap();
         assert_eq!((hit.lane, hit.t), (5, 2.0));
         let p = Vec3::new(-1.0, -1.0, 0.0) * (1.0 - hit.b1 - hit.b2)
             + Vec3::new(1.0, -1.0, 0.0) * hit.b1
             + Vec3::new(-1.0, 1.0, 0.0) * hit.b2;
         assert!((p - (o + d * hit.t)).length() < 1e-6);
         let behind =
-            closest_in_block::<false>(&block, 0xff, o, d, f32::INFINITY, [50, u32::MAX]).unwrap();
+            closest_in_block::<false>(&block, 0xff, r, f32::INFINITY, [50, u32::MAX]).unwrap();
         assert_eq!((behind.lane, behind.t), (3, 3.0));
-        assert!(closest_in_block::<false>(&block, 0xff, o, d, 1.9, none).is_none());
-        assert!(closest_in_block::<false>(&block, 0xff & !(1 << 5), o, d, 2.5, none).is_none());
-        assert!(closest_in_block::<false>(&block, 0xff, o, d, 5.0, [30, 50]).is_none());
-        assert!(closest_in_block::<false>(&block, 0xff, o, d, 5.0, [50, 30]).is_none());
+        assert!(closest_in_block::<false>(&block, 0xff, r, 1.9, none).is_none());
+        assert!(closest_in_block::<false>(&block, 0xff & !(1 << 5), r, 2.5, none).is_none());
+        assert!(closest_in_block::<false>(&block, 0xff, r, 5.0, [30, 50]).is_none());
+        assert!(closest_in_block::<false>(&block, 0xff, r, 5.0, [50, 30]).is_none());
         // Unused lanes (all zeros) are never hit, even when asked for.
-        assert!(
-            closest_in_block::<false>(&block, 0b1101_0111, o, d, f32::INFINITY, none).is_none()
-        );
+        assert!(closest_in_block::<false>(&block, 0b1101_0111, r, f32::INFINITY, none).is_none());
     }
 }

@@ -1,11 +1,31 @@
-//! Decoded CWBVH nodes and their 8-wide AVX2 box test. A CWBVH node (Ylitie et al. 2017)
-//! stores its children's boxes as bytes on a per-node power-of-two grid; obvhs's CPU test
-//! converts those bytes to floats at every visit, which was most of the traversal's
-//! instructions. Decoding them once, rounded outwards by an ulp so no box shrinks, leaves a
-//! node test of six subtractions, six multiplications and the slab comparisons for all eight
-//! children at once. The hit mask it returns is obvhs's, so traversal order is unchanged.
+//! The CWBVH node tests, conservative so that no ray misses a box its triangle lies in.
+//!
+//! A CWBVH node (Ylitie et al. 2017) stores its children's boxes as bytes on a per-node
+//! power-of-two grid. Both tests here decode a plane as `p + e·q` (the product is exact, `e`
+//! being a power of two and `q` a byte; the sum is rounded once) and then move it outwards by
+//! a few ulps of the node's coordinates ([`plane_margin`]), so no decoded box is smaller than the geometry it bounds. The slab test then
+//! scales each exit distance by 1 + 2γ₃, Ize's bound on the rounding of `(plane − o)·(1/d)`
+//! ("Robust BVH Ray Traversal", JCGT 2013, §3), so a ray through a box's corner or edge (a
+//! shared vertex of the mesh inside it) enters the box. obvhs's own test, used before, is not
+//! conservative: it ignores boxes left before t = 10⁻⁴ (a triangle 0.1 mm from a ray's origin in
+//! a scene in metres could not be hit) and rounds its planes to nearest, and rays aimed at the
+//! shared vertices of a closed mesh passed between its leaves.
+//!
+//! [`WideNode`] keeps the decoded planes of every node while the tree is small enough to stay
+//! in cache: the AVX2 test then costs six subtractions, six multiplications and the slab
+//! comparisons for all eight children at once. Larger trees are decoded at each visit, with
+//! the same arithmetic, so every path sees the same boxes and returns obvhs's hit mask
+//! (traversal order unchanged), bit for bit.
 
-use obvhs::cwbvh::node::CwBvhNode;
+use glam::Vec3;
+use obvhs::cwbvh::node::{extract_byte64, CwBvhNode};
+
+/// γ₃ = 3u / (1 − 3u), u = 2⁻²⁴ (pbrt-v4 §6.8.1): the relative error bound of three rounded
+/// operations.
+const GAMMA3: f32 = 3.0 * (f32::EPSILON * 0.5) / (1.0 - 3.0 * (f32::EPSILON * 0.5));
+
+/// What a slab exit distance is scaled by (Ize 2013, §3.3).
+const EXIT_SCALE: f32 = 1.0 + 2.0 * GAMMA3;
 
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(32))]
@@ -26,12 +46,80 @@ impl WideNode {
             hi: [[0.0; 8]; 3],
         };
         for a in 0..3 {
+            let margin = plane_margin(p[a], e[a]);
             for c in 0..8 {
-                w.lo[a][c] = (p[a] + e[a] * q_lo[a][c] as f32).next_down();
-                w.hi[a][c] = (p[a] + e[a] * q_hi[a][c] as f32).next_up();
+                w.lo[a][c] = (p[a] + e[a] * q_lo[a][c] as f32) - margin;
+                w.hi[a][c] = (p[a] + e[a] * q_hi[a][c] as f32) + margin;
             }
         }
         w
+    }
+}
+
+/// How far a node's decoded planes move outwards, relative to the largest coordinate magnitude
+/// inside the node: four ulps of it (see [`plane_margin`]).
+const PLANE_MARGIN: f32 = 4.0 * f32::EPSILON;
+
+/// The margin by which node `n`'s planes on axis `a` move outwards: four ulps of the largest
+/// coordinate magnitude in the node, |p| + 256·e. That covers the decoding's rounding (half
+/// an ulp of the plane), obvhs's quantisation of the child box from rounded differences
+/// `(min − p)/e` (an ulp), and its spatial pre-splits, whose fragment boxes are clipped from
+/// the triangle in rounded arithmetic and can fall short by a rounding error of the triangle's
+/// coordinates rather than the plane's: a ray aimed at a vertex at x ≈ 10⁻⁸ of a fan of thin
+/// triangles (`watertight_tests.rs`) missed its box with a margin of four ulps of the plane.
+#[inline(always)]
+fn plane_margin(p: f32, e: f32) -> f32 {
+    (p.abs() + 256.0 * e) * PLANE_MARGIN + f32::MIN_POSITIVE
+}
+
+/// The reciprocal of a direction component for the slab test. A zero gives ±f32::MAX rather
+/// than ±∞, so a ray lying in a slab's plane computes t = 0 · MAX = 0, never 0 · ∞ = NaN. (obvhs's
+/// `safe_inverse` clamps every |d| ≤ ε to ε, which shortens the slabs of nearly axis-parallel
+/// rays: not conservative.)
+#[inline(always)]
+fn reciprocal(d: f32) -> f32 {
+    (1.0 / (d + 0.0)).clamp(-f32::MAX, f32::MAX)
+}
+
+/// The portable node test: every visit decodes the node as [`WideNode::decode`] does and runs
+/// the slab test one child at a time, in the AVX2 test's order of operations.
+pub struct PortableNodes {
+    origin: Vec3,
+    inv: Vec3,
+    negative: [bool; 3],
+}
+
+impl PortableNodes {
+    pub fn new(origin: Vec3, dir: Vec3) -> Self {
+        PortableNodes {
+            origin,
+            inv: Vec3::new(reciprocal(dir.x), reciprocal(dir.y), reciprocal(dir.z)),
+            negative: [dir.x < 0.0, dir.y < 0.0, dir.z < 0.0],
+        }
+    }
+}
+
+impl crate::accel::NodeTest for PortableNodes {
+    fn hit_mask(&self, _: usize, node: &CwBvhNode, t_max: f32, oct_inv4: u32) -> u32 {
+        let w = WideNode::decode(node);
+        let (child_bits8, bit_index8) = node.get_child_and_index_bits(oct_inv4);
+        let mut mask = 0;
+        for c in 0..8 {
+            let (mut t_enter, mut t_exit) = (0.0f32, t_max);
+            for a in 0..3 {
+                let (near, far) = if self.negative[a] {
+                    (w.hi[a][c], w.lo[a][c])
+                } else {
+                    (w.lo[a][c], w.hi[a][c])
+                };
+                t_enter = t_enter.max((near - self.origin[a]) * self.inv[a]);
+                t_exit = t_exit.min((far - self.origin[a]) * self.inv[a] * EXIT_SCALE);
+            }
+            if t_enter <= t_exit {
+                mask |= extract_byte64(child_bits8, c) << extract_byte64(bit_index8, c);
+            }
+        }
+        mask
     }
 }
 
@@ -40,7 +128,7 @@ pub use x86::*;
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    use super::WideNode;
+    use super::{plane_margin, reciprocal, WideNode, EXIT_SCALE};
     use glam::Vec3;
     use obvhs::cwbvh::node::CwBvhNode;
     use std::arch::x86_64::*;
@@ -57,7 +145,7 @@ mod x86 {
         /// The processor must have AVX2 and FMA.
         #[inline(always)]
         pub unsafe fn new(origin: Vec3, dir: Vec3) -> Self {
-            let inv = |d: f32| _mm256_set1_ps(obvhs::ray::safe_inverse(d));
+            let inv = |d: f32| _mm256_set1_ps(reciprocal(d));
             RaySetup {
                 origin: [
                     _mm256_set1_ps(origin.x),
@@ -70,40 +158,88 @@ mod x86 {
         }
     }
 
-    /// The decoded-box node test of a query.
-    pub struct DecodedNodes<'a> {
+    /// The AVX2 node test of a query: over the decoded boxes of `wide` where the tree keeps
+    /// them, decoding each node at its visit otherwise.
+    pub struct Avx2Nodes<'a> {
         wide: &'a [WideNode],
         ray: RaySetup,
     }
 
-    impl<'a> DecodedNodes<'a> {
+    impl<'a> Avx2Nodes<'a> {
         /// # Safety
         /// The processor must have AVX2 and FMA.
         #[inline(always)]
         pub unsafe fn new(wide: &'a [WideNode], origin: Vec3, dir: Vec3) -> Self {
-            DecodedNodes {
+            Avx2Nodes {
                 wide,
                 ray: RaySetup::new(origin, dir),
             }
         }
     }
 
-    impl crate::accel::NodeTest for DecodedNodes<'_> {
+    impl crate::accel::NodeTest for Avx2Nodes<'_> {
         #[inline(always)]
         fn hit_mask(&self, index: usize, node: &CwBvhNode, t_max: f32, oct_inv4: u32) -> u32 {
-            // SAFETY: a DecodedNodes exists only where the processor has AVX2 and FMA (`new`).
-            unsafe { hit_mask(&self.wide[index], node, &self.ray, t_max, oct_inv4) }
+            // SAFETY: an Avx2Nodes exists only where the processor has AVX2 and FMA (`new`).
+            unsafe {
+                // No closures here: one that is not inlined turns each intrinsic in it into a
+                // call.
+                let (lo, hi) = match self.wide.get(index) {
+                    // WideNode is 32-byte aligned and each row is eight f32s.
+                    Some(w) => (
+                        [
+                            _mm256_load_ps(w.lo[0].as_ptr()),
+                            _mm256_load_ps(w.lo[1].as_ptr()),
+                            _mm256_load_ps(w.lo[2].as_ptr()),
+                        ],
+                        [
+                            _mm256_load_ps(w.hi[0].as_ptr()),
+                            _mm256_load_ps(w.hi[1].as_ptr()),
+                            _mm256_load_ps(w.hi[2].as_ptr()),
+                        ],
+                    ),
+                    None => decode(node),
+                };
+                hit_mask(lo, hi, node, &self.ray, t_max, oct_inv4)
+            }
         }
     }
 
-    /// The CWBVH hit mask of `node` (obvhs's encoding: internal children in the top byte,
-    /// leaf primitives in the low 24 bits) for boxes entered within (0, t_max).
+    /// [`WideNode::decode`] with AVX2: the same products, sums and margins.
+    #[inline(always)]
+    unsafe fn decode(n: &CwBvhNode) -> ([__m256; 3], [__m256; 3]) {
+        let e = n.compute_extent();
+        let (p, e) = ([n.p.x, n.p.y, n.p.z], [e.x, e.y, e.z]);
+        let q_lo = [&n.child_min_x, &n.child_min_y, &n.child_min_z];
+        let q_hi = [&n.child_max_x, &n.child_max_y, &n.child_max_z];
+        let (mut lo, mut hi) = ([_mm256_setzero_ps(); 3], [_mm256_setzero_ps(); 3]);
+        for a in 0..3 {
+            let margin = _mm256_set1_ps(plane_margin(p[a], e[a]));
+            let (p, e) = (_mm256_set1_ps(p[a]), _mm256_set1_ps(e[a]));
+            lo[a] = _mm256_sub_ps(_mm256_add_ps(p, _mm256_mul_ps(e, bytes(q_lo[a]))), margin);
+            hi[a] = _mm256_add_ps(_mm256_add_ps(p, _mm256_mul_ps(e, bytes(q_hi[a]))), margin);
+        }
+        (lo, hi)
+    }
+
+    /// Eight quantised plane bytes as floats.
+    #[inline(always)]
+    unsafe fn bytes(q: &[u8; 8]) -> __m256 {
+        _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(
+            _mm_loadl_epi64(q.as_ptr() as *const _),
+        ))
+    }
+
+    /// The CWBVH hit mask of a node with planes `lo` and `hi` (obvhs's encoding: internal
+    /// children in the top byte, leaf primitives in the low 24 bits) for boxes entered within
+    /// (0, t_max).
     ///
     /// # Safety
     /// The processor must have AVX2 and FMA.
     #[inline(always)]
-    pub unsafe fn hit_mask(
-        w: &WideNode,
+    unsafe fn hit_mask(
+        lo: [__m256; 3],
+        hi: [__m256; 3],
         node: &CwBvhNode,
         r: &RaySetup,
         t_max: f32,
@@ -111,18 +247,19 @@ mod x86 {
     ) -> u32 {
         let mut t_enter = _mm256_setzero_ps();
         let mut t_exit = _mm256_set1_ps(t_max);
+        let exit_scale = _mm256_set1_ps(EXIT_SCALE);
         for a in 0..3 {
-            // WideNode is 32-byte aligned and each row is eight f32s.
-            let (lo, hi) = (
-                _mm256_load_ps(w.lo[a].as_ptr()),
-                _mm256_load_ps(w.hi[a].as_ptr()),
-            );
-            let (near, far) = if r.negative[a] { (hi, lo) } else { (lo, hi) };
+            let (near, far) = if r.negative[a] {
+                (hi[a], lo[a])
+            } else {
+                (lo[a], hi[a])
+            };
             // (plane − o)·(1/d): subtraction then product, both monotonic, so a box
             // thin as a wall keeps its entry before its exit.
             let (o, inv) = (r.origin[a], r.inv[a]);
             t_enter = _mm256_max_ps(t_enter, _mm256_mul_ps(_mm256_sub_ps(near, o), inv));
-            t_exit = _mm256_min_ps(t_exit, _mm256_mul_ps(_mm256_sub_ps(far, o), inv));
+            let exit = _mm256_mul_ps(_mm256_mul_ps(_mm256_sub_ps(far, o), inv), exit_scale);
+            t_exit = _mm256_min_ps(t_exit, exit);
         }
         let entered = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LE_OQ>(t_enter, t_exit));
         // obvhs's `get_child_and_index_bits`, one child per lane: a child's meta byte holds
