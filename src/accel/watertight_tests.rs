@@ -174,8 +174,9 @@ fn triangles_of(mesh: &Mesh, positions: &[Vec3]) -> Vec<Triangle> {
 /// Rays from inside each closed (convex) mesh aimed at its vertices and at points on its
 /// shared edges, at three scales and three offsets each: every one must hit, through the fast
 /// query (decoded boxes or compressed nodes) and the portable one, and all three must find the
-/// same hit to the bit. With Möller–Trumbore and obvhs's box test this counted 3 366 escapes
-/// in 1 080 540 rays, all in obvhs's box test.
+/// same hit to the bit. With this triangle test under obvhs's compressed-node box test, 3 366 of
+/// the 1 080 540 rays escaped (every one in the box test); with boxes widened by an ulp of the
+/// plane alone, one did.
 #[test]
 fn rays_at_shared_edges_and_vertices_never_escape_closed_meshes() {
     let meshes = [
