@@ -112,6 +112,13 @@ pub fn write_image(path: &Path, image: &LayerImage, exposure: f32) -> Result<(),
     write_atomically(path, &bytes)
 }
 
+/// [`write_image`] to a name that must not exist yet ([`write_new_atomically`]).
+pub fn write_new_image(path: &Path, image: &LayerImage, exposure: f32) -> Result<(), ImageError> {
+    let format = format_of(path)?;
+    let bytes = encode(path, image, exposure, format)?;
+    write_new_atomically(path, &bytes)
+}
+
 fn encode(
     path: &Path,
     image: &LayerImage,
@@ -149,8 +156,20 @@ fn encode(
     Ok(bytes.into_inner())
 }
 
-/// Writes `bytes` to a temporary sibling, syncs it, then renames it over `path`.
+/// Writes `bytes` to a temporary sibling, syncs it, then renames it over `path`: a reader
+/// sees the old file or the new one, never part of one, and a failed write (a full disk, a
+/// read-only folder) leaves the old file as it was and no temporary behind.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), ImageError> {
+    write_via_temporary(path, bytes, true)
+}
+
+/// [`write_atomically`] to a name that must not exist yet: an existing file is never replaced,
+/// even one that appears between choosing the name and writing (the viewer's exports).
+pub fn write_new_atomically(path: &Path, bytes: &[u8]) -> Result<(), ImageError> {
+    write_via_temporary(path, bytes, false)
+}
+
+fn write_via_temporary(path: &Path, bytes: &[u8], replace: bool) -> Result<(), ImageError> {
     use std::io::Write;
     let dir = path
         .parent()
@@ -174,11 +193,25 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), ImageError> {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
         f.sync_all()?;
-        std::fs::rename(&tmp, path)
+        if replace {
+            return std::fs::rename(&tmp, path);
+        }
+        // A hard link fails where the name exists, atomically; rename would replace it.
+        // Filesystems without hard links fall back to a check before the rename.
+        match std::fs::hard_link(&tmp, path) {
+            Ok(()) => std::fs::remove_file(&tmp),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => Err(e),
+            Err(_) if path.exists() => Err(std::io::ErrorKind::AlreadyExists.into()),
+            Err(_) => std::fs::rename(&tmp, path),
+        }
     })();
     result.map_err(|e| {
         let _ = std::fs::remove_file(&tmp);
-        err(path, format!("cannot write: {e}"))
+        if e.kind() == std::io::ErrorKind::AlreadyExists {
+            err(path, "already exists (it was left as it is)")
+        } else {
+            err(path, format!("cannot write: {e}"))
+        }
     })
 }
 

@@ -103,6 +103,37 @@ impl Stats {
     }
 }
 
+/// How long [`RenderSession::stop`] waits for the render thread before leaving it behind. A
+/// pass honours a stop within one band (or one chunk of 64 light paths); this bound only
+/// matters if that promise breaks, and then a stop must still return.
+pub const STOP_GRACE: Duration = Duration::from_secs(30);
+
+/// Why [`RenderSession::wait`] or [`RenderSession::wait_timeout`] returned before the render
+/// thread ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WaitError {
+    /// The render has neither an spp nor a time limit: it goes on until stopped.
+    NoLimit,
+    /// The render is paused, and nothing can resume it while the caller waits on it.
+    Paused,
+    /// The timeout passed first; the render goes on.
+    TimedOut,
+}
+
+impl std::fmt::Display for WaitError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            WaitError::NoLimit => {
+                "the render has no spp or time limit, so waiting for its end would never return"
+            }
+            WaitError::Paused => "the render is paused, so waiting for its end would never return",
+            WaitError::TimedOut => "the render did not end within the time given",
+        })
+    }
+}
+
+impl std::error::Error for WaitError {}
+
 struct RunState {
     cancel: AtomicBool,
     paused: AtomicBool,
@@ -307,11 +338,20 @@ impl RenderSession {
         self.restart(settings)
     }
 
-    /// Cancels the render and waits for its thread (at most one band's work).
+    /// Cancels the render and waits for its thread (at most one band's work). Should the
+    /// thread not end within [`STOP_GRACE`], it is left to finish on its own (it holds only its
+    /// own film and the scene, shared), and this returns all the same.
     pub fn stop(&mut self) {
         self.run.state.cancel.store(true, Ordering::Relaxed);
         if let Some(t) = self.run.thread.take() {
-            let _ = t.join();
+            if wait_until(|| t.is_finished(), Some(STOP_GRACE)) {
+                let _ = t.join();
+            } else {
+                eprintln!(
+                    "warning: a render thread did not stop within {} s; it was left to end on its own",
+                    STOP_GRACE.as_secs()
+                );
+            }
         }
     }
 
@@ -321,13 +361,15 @@ impl RenderSession {
 
     /// Pauses and returns once no pass is running (at most one band's work later): the film
     /// is settled and `stats().elapsed` counts exactly the render time behind a snapshot taken
-    /// now. Used by checkpoints that must not cost render time (`converge`).
-    pub fn pause_and_wait(&self) {
+    /// now. Used by checkpoints that must not cost render time (`converge`). False if the pass
+    /// did not settle within [`STOP_GRACE`] (the pause stays asked for).
+    pub fn pause_and_wait(&self) -> bool {
         self.run.state.paused.store(true, Ordering::SeqCst);
         let running = || self.run.thread.as_ref().is_some_and(|t| !t.is_finished());
-        while self.run.state.busy.load(Ordering::SeqCst) && running() {
-            std::thread::sleep(Duration::from_micros(100));
-        }
+        wait_until(
+            || !(self.run.state.busy.load(Ordering::SeqCst) && running()),
+            Some(STOP_GRACE),
+        )
     }
 
     /// How many times a pass has started, counting a pass resumed after a pause anew: once it
@@ -347,11 +389,44 @@ impl RenderSession {
         self.run.state.paused.load(Ordering::Relaxed)
     }
 
-    /// Blocks until the spp or time limit is reached (returns at once if there is none and
-    /// the render was stopped).
-    pub fn wait(&mut self) {
-        if let Some(t) = self.run.thread.take() {
-            let _ = t.join();
+    /// Blocks until the render thread ends: the spp or time limit reached, or the render
+    /// stopped or failed (`is_finished` tells which). A render that can never end while the
+    /// caller waits, one with no limit or one paused, is an error at once rather than a hang.
+    pub fn wait(&mut self) -> Result<(), WaitError> {
+        self.wait_for(None)
+    }
+
+    /// [`RenderSession::wait`] for at most `timeout`; [`WaitError::TimedOut`] leaves the
+    /// render running.
+    pub fn wait_timeout(&mut self, timeout: Duration) -> Result<(), WaitError> {
+        self.wait_for(Some(timeout))
+    }
+
+    fn wait_for(&mut self, timeout: Option<Duration>) -> Result<(), WaitError> {
+        let Some(t) = self.run.thread.take() else {
+            return Ok(());
+        };
+        let settings = &self.run.settings;
+        let error = if t.is_finished() {
+            None
+        } else if settings.spp_limit.is_none() && settings.time_limit.is_none() {
+            Some(WaitError::NoLimit)
+        } else if self.is_paused() {
+            Some(WaitError::Paused)
+        } else if !wait_until(|| t.is_finished(), timeout) {
+            Some(WaitError::TimedOut)
+        } else {
+            None
+        };
+        match error {
+            Some(e) => {
+                self.run.thread = Some(t);
+                Err(e)
+            }
+            None => {
+                let _ = t.join();
+                Ok(())
+            }
         }
     }
 
@@ -404,6 +479,21 @@ impl RenderSession {
     }
 }
 
+/// Polls `done` until it holds (true) or `timeout` passes (false). std's `JoinHandle` has no
+/// timed join; a millisecond's poll is far below a band's work.
+fn wait_until(mut done: impl FnMut() -> bool, timeout: Option<Duration>) -> bool {
+    let start = Instant::now();
+    loop {
+        if done() {
+            return true;
+        }
+        if timeout.is_some_and(|limit| start.elapsed() >= limit) {
+            return false;
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
 impl Drop for RenderSession {
     fn drop(&mut self) {
         self.stop();
@@ -420,7 +510,7 @@ pub fn render_blocking(
         return Err("a blocking render needs an spp or time limit".into());
     }
     let mut session = RenderSession::new(scene, settings)?;
-    session.wait();
+    session.wait().map_err(|e| e.to_string())?;
     let stats = session.stats();
     Ok((session.film().clone(), stats))
 }

@@ -1,5 +1,7 @@
 //! The command line end to end: render, compare, info, and its errors.
 
+mod common;
+use common::{temporaries, unwritable_folder};
 use std::path::PathBuf;
 use std::process::{Command, Output};
 
@@ -211,4 +213,61 @@ fn info_describes_the_scene() {
     let o = bidirlab(&["info", "--integrators"]);
     let t = text(&o);
     assert!(t.contains("heuristic") && t.contains("cornell-box"), "{t}");
+}
+
+/// A write that fails part way (the file-size limit stands in for a full disk: both fail the
+/// write with an error from the kernel) or cannot start (a read-only folder) names the file
+/// and the reason, exits non-zero, keeps the file that was there and leaves no partial file.
+#[test]
+fn failed_writes_keep_the_old_file_and_leave_nothing_behind() {
+    let out = scratch("full-disk.exr");
+    std::fs::write(&out, b"the user's earlier render").unwrap();
+    // SIGXFSZ ignored (inherited through exec), so the write returns EFBIG instead of the
+    // signal killing the process; a 32 x 32 EXR is over 8 KiB.
+    let script = format!(
+        "trap '' XFSZ; ulimit -f 8; exec '{}' render cornell-box -i nee --spp 1 --width 32 --height 32 --quiet -o '{}'",
+        env!("CARGO_BIN_EXE_bidirlab"),
+        out.display()
+    );
+    let o = Command::new("bash")
+        .arg("-c")
+        .arg(&script)
+        .output()
+        .unwrap();
+    let t = text(&o);
+    assert!(!o.status.success(), "{t}");
+    assert!(
+        t.contains(&out.display().to_string()) && t.contains("cannot write"),
+        "{t}"
+    );
+    assert_eq!(std::fs::read(&out).unwrap(), b"the user's earlier render");
+    assert!(temporaries(out.parent().unwrap()).is_empty(), "{t}");
+
+    let Some(dir) = unwritable_folder(&scratch("read-only")) else {
+        eprintln!("NOTICE: no unwritable folder here: the read-only case is not checked");
+        return;
+    };
+    let target = dir.join("render.png");
+    let o = bidirlab(&[
+        "render",
+        "cornell-box",
+        "-i",
+        "nee",
+        "--spp",
+        "1",
+        "--width",
+        "16",
+        "--height",
+        "16",
+        "--quiet",
+        "-o",
+        target.to_str().unwrap(),
+    ]);
+    let t = text(&o);
+    assert!(!o.status.success(), "{t}");
+    assert!(
+        t.contains(&target.display().to_string()) && t.contains("cannot write"),
+        "{t}"
+    );
+    assert!(!target.exists() && temporaries(&dir).is_empty(), "{t}");
 }

@@ -74,7 +74,7 @@ fn stop_and_restart_interrupt_a_long_pass() {
     let mut s = RenderSettings::new("nee", 64, 48);
     s.spp_limit = Some(2);
     session.restart(s).unwrap();
-    session.wait();
+    session.wait().unwrap();
     let st = session.stats();
     assert!(st.finished && st.spp == 2 && st.integrator == "nee");
     assert_eq!(session.layer_names(), vec!["image".to_string()]);

@@ -3,6 +3,8 @@
 //! Render threads run for real, so waits are by wall clock with generous limits.
 #![cfg(feature = "viewer")]
 
+mod common;
+
 use bidirlab::app::dialog::{Outcome, Picker, Purpose, Request};
 use bidirlab::app::eframe::egui;
 use bidirlab::app::{ViewerApp, ViewerOptions};
@@ -243,6 +245,31 @@ fn screenshot_is_the_picture_shown_and_exr_the_linear_layer() {
     let now = h.state().renderer.main().snapshot(0);
     assert_eq!(back.pixels, now.pixels);
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// An export into a folder that cannot be written says so in the window, naming the file,
+/// and leaves nothing there.
+#[test]
+fn a_failed_export_says_why_in_the_window() {
+    let base = std::env::temp_dir().join(format!("bidirlab-ui-ro-{}", std::process::id()));
+    let Some(dir) = common::unwritable_folder(&base) else {
+        eprintln!("NOTICE: no unwritable folder here: the failed export is not checked");
+        return;
+    };
+    let Some(mut h) = harness() else { return };
+    h.state_mut().state.persisted.export_dir = dir.display().to_string();
+    wait_for(&mut h, "a frame", |a| a.frame.is_some());
+    click(&mut h, "Export");
+    click(&mut h, "screenshot PNG");
+    let msg = h.state().state.message.clone().expect("a message");
+    assert!(
+        matches!(msg.kind, bidirlab::app::state::MessageKind::Error)
+            && msg.text.contains(&dir.display().to_string())
+            && msg.text.contains("cannot write"),
+        "{}",
+        msg.text
+    );
+    assert!(common::temporaries(&dir).is_empty());
 }
 
 #[test]

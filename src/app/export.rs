@@ -5,7 +5,7 @@
 use super::display::{tonemap, GpuImage, Mode, Tonemap};
 use super::feed::Frame;
 use crate::film::LayerImage;
-use crate::image_io::{write_atomically, write_image};
+use crate::image_io::{write_new_atomically, write_new_image};
 use std::path::{Path, PathBuf};
 
 /// A file-name-safe version of `s`: letters, digits, `.`, `_` and `-`; anything else `-`.
@@ -98,7 +98,7 @@ fn write_png(path: &Path, img: &image::RgbaImage) -> Result<(), String> {
             image::ImageFormat::Png,
         )
         .map_err(|e| format!("{}: cannot encode PNG: {e}", path.display()))?;
-    write_atomically(path, &bytes).map_err(|e| e.to_string())
+    write_new_atomically(path, &bytes).map_err(|e| e.to_string())
 }
 
 /// The screenshot: the displayed picture as a PNG.
@@ -113,7 +113,7 @@ pub fn screenshot(dir: &Path, stem: &str, frame: &Frame, t: &Tonemap) -> Result<
 pub fn exr(dir: &Path, stem: &str, image: &LayerImage) -> Result<PathBuf, String> {
     check_dir(dir)?;
     let path = free_path(dir, stem, "exr");
-    write_image(&path, image, 0.0).map_err(|e| e.to_string())?;
+    write_new_image(&path, image, 0.0).map_err(|e| e.to_string())?;
     Ok(path)
 }
 

@@ -94,8 +94,9 @@ pub fn render(
             st.samples_per_second() * 1e-6
         ));
     }
-    session.wait();
+    let waited = session.wait();
     bar.finish_and_clear();
+    waited.map_err(|e| e.to_string())?;
     if !session.is_finished() {
         return Err(
             "the render stopped before its limit (a render thread failed; see above)".into(),

@@ -428,3 +428,31 @@ pub fn assert_means_agree(
         );
     }
 }
+
+/// A folder this process cannot write to: `dir`, created and made read-only, or, where that does
+/// not stop us (root ignores permissions), /sys, which refuses new files to everyone.
+pub fn unwritable_folder(dir: &std::path::Path) -> Option<std::path::PathBuf> {
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::create_dir_all(dir).unwrap();
+    std::fs::set_permissions(dir, std::fs::Permissions::from_mode(0o555)).unwrap();
+    let probe = dir.join("probe");
+    if std::fs::write(&probe, b"x").is_err() {
+        return Some(dir.to_path_buf());
+    }
+    let _ = std::fs::remove_file(&probe);
+    let sys = std::path::PathBuf::from("/sys");
+    (sys.is_dir() && std::fs::write(sys.join("bidirlab-probe"), b"x").is_err()).then_some(sys)
+}
+
+/// Files in `dir` whose names say they are our temporaries.
+pub fn temporaries(dir: &std::path::Path) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .map(|entries| {
+            entries
+                .filter_map(|e| e.ok())
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .filter(|n| n.ends_with(".tmp"))
+                .collect()
+        })
+        .unwrap_or_default()
+}
