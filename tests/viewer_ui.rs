@@ -247,6 +247,67 @@ fn screenshot_is_the_picture_shown_and_exr_the_linear_layer() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// The viewer's own threads (the session feed and the snapshot poller) through hundreds of
+/// restarts: every integrator in turn, pauses, the comparison on and off, frames stepped in
+/// between. Each switch must reach its new render within the watchdog's minute (a deadlock
+/// fails here, not on CI's time limit), and resident memory stays flat after the first two
+/// rounds (`BIDIRLAB_VIEWER_SOAK_ROUNDS` runs more).
+#[test]
+fn switching_for_a_while_keeps_the_window_alive_and_flat() {
+    let Some(mut h) = harness() else { return };
+    wait_for(&mut h, "a first frame", |a| a.frame.is_some());
+    let names = bidirlab::integrators::names();
+    let rss = || {
+        let statm = std::fs::read_to_string("/proc/self/statm").ok()?;
+        let pages: f64 = statm.split_whitespace().nth(1)?.parse().ok()?;
+        Some(pages * 4096.0 / (1024.0 * 1024.0))
+    };
+    let (mut warm, mut switches) = (None, 0);
+    let t0 = Instant::now();
+    let rounds = std::env::var("BIDIRLAB_VIEWER_SOAK_ROUNDS")
+        .ok()
+        .and_then(|r| r.parse().ok())
+        .unwrap_or(4);
+    for round in 0..rounds {
+        for name in &names {
+            click(&mut h, "integrator");
+            click(&mut h, name);
+            wait_for(&mut h, &format!("the {name} render"), |a| {
+                a.renderer.main().settings().integrator == *name
+            });
+            switches += 1;
+            if switches % 3 == 0 {
+                click(&mut h, "Pause");
+                h.run_steps(2);
+                click(&mut h, "Resume");
+            }
+            if switches % 5 == 0 {
+                let on = h.state().state.compare;
+                h.state_mut().state.compare = !on;
+            }
+            h.run_steps(3);
+        }
+        eprintln!("round {round}: resident {:?} MiB", rss());
+        // The first round allocates each integrator's first film, maps and caches (+30 MiB
+        // here); from the second on, 8 rounds measured 183 to 193 MiB.
+        if round == 1 {
+            warm = rss();
+        }
+    }
+    h.state_mut().state.compare = false;
+    wait_for(&mut h, "a frame after the last switch", |a| {
+        a.frame.as_ref().is_some_and(|f| f.spp >= 1)
+    });
+    let end = rss();
+    eprintln!(
+        "{switches} switches in {:.0} s; resident {warm:?} MiB after two rounds, {end:?} at the end",
+        t0.elapsed().as_secs_f64()
+    );
+    if let (Some(a), Some(b)) = (warm, end) {
+        assert!(b - a < 48.0, "resident memory grew {:.1} MiB", b - a);
+    }
+}
+
 /// An export into a folder that cannot be written says so in the window, naming the file,
 /// and leaves nothing there.
 #[test]
