@@ -5,19 +5,20 @@
 //! pixel centre meets an edge of a regular grid exactly.
 
 use super::*;
+use crate::math::{icosphere, IndexedMesh};
 use crate::sampler::Pcg32;
 use glam::Vec2;
 
 /// Origins per mesh placement: enough for 10⁶ rays in all.
 const ROUNDS: usize = 18;
 
-/// An indexed closed mesh: shared vertex positions and triangles over them.
-struct Mesh {
-    vertices: Vec<Vec3>,
-    faces: Vec<[usize; 3]>,
+/// The shared-edge and placement helpers of these tests.
+trait ClosedMesh {
+    fn edges(&self) -> Vec<(usize, usize)>;
+    fn placed(&self, scale: f32, offset: Vec3) -> Vec<Vec3>;
 }
 
-impl Mesh {
+impl ClosedMesh for IndexedMesh {
     /// The unique edges (each shared by two faces in a closed mesh).
     fn edges(&self) -> Vec<(usize, usize)> {
         let mut edges: Vec<(usize, usize)> = self
@@ -36,74 +37,10 @@ impl Mesh {
     }
 }
 
-/// An icosahedron subdivided `levels` times onto the unit sphere: vertices where five or six
-/// triangles meet, and edges in every direction.
-fn icosphere(levels: u32) -> Mesh {
-    let g = (1.0 + 5f32.sqrt()) / 2.0;
-    let mut vertices: Vec<Vec3> = [
-        (-1.0, g, 0.0),
-        (1.0, g, 0.0),
-        (-1.0, -g, 0.0),
-        (1.0, -g, 0.0),
-        (0.0, -1.0, g),
-        (0.0, 1.0, g),
-        (0.0, -1.0, -g),
-        (0.0, 1.0, -g),
-        (g, 0.0, -1.0),
-        (g, 0.0, 1.0),
-        (-g, 0.0, -1.0),
-        (-g, 0.0, 1.0),
-    ]
-    .iter()
-    .map(|&(x, y, z)| Vec3::new(x, y, z).normalize())
-    .collect();
-    let mut faces = vec![
-        [0, 11, 5],
-        [0, 5, 1],
-        [0, 1, 7],
-        [0, 7, 10],
-        [0, 10, 11],
-        [1, 5, 9],
-        [5, 11, 4],
-        [11, 10, 2],
-        [10, 7, 6],
-        [7, 1, 8],
-        [3, 9, 4],
-        [3, 4, 2],
-        [3, 2, 6],
-        [3, 6, 8],
-        [3, 8, 9],
-        [4, 9, 5],
-        [2, 4, 11],
-        [6, 2, 10],
-        [8, 6, 7],
-        [9, 8, 1],
-    ];
-    for _ in 0..levels {
-        let mut midpoints = std::collections::HashMap::new();
-        let mut midpoint = |a: usize, b: usize, vertices: &mut Vec<Vec3>| {
-            *midpoints.entry((a.min(b), a.max(b))).or_insert_with(|| {
-                vertices.push(((vertices[a] + vertices[b]) * 0.5).normalize());
-                vertices.len() - 1
-            })
-        };
-        faces = faces
-            .iter()
-            .flat_map(|&[a, b, c]| {
-                let ab = midpoint(a, b, &mut vertices);
-                let bc = midpoint(b, c, &mut vertices);
-                let ca = midpoint(c, a, &mut vertices);
-                [[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]
-            })
-            .collect();
-    }
-    Mesh { vertices, faces }
-}
-
 /// The cube [−1, 1]³ with each face cut into an n × n grid of quads, two triangles each:
 /// axis-aligned edges and vertices in the face planes, the cases a ray through a pixel centre
 /// or along an axis meets exactly.
-fn gridded_cube(n: usize) -> Mesh {
+fn gridded_cube(n: usize) -> IndexedMesh {
     let mut vertices = Vec::new();
     let mut index = std::collections::HashMap::new();
     let mut faces = Vec::new();
@@ -141,12 +78,12 @@ fn gridded_cube(n: usize) -> Mesh {
             }
         }
     }
-    Mesh { vertices, faces }
+    IndexedMesh { vertices, faces }
 }
 
 /// Two cones of `n` thin triangles base to base: the apexes are vertices shared by n
 /// triangles, the worst case for a test that decides a vertex hit by rounding.
-fn double_fan(n: usize) -> Mesh {
+fn double_fan(n: usize) -> IndexedMesh {
     let mut vertices = vec![Vec3::Y, -Vec3::Y];
     for k in 0..n {
         let a = std::f32::consts::TAU * k as f32 / n as f32;
@@ -156,10 +93,10 @@ fn double_fan(n: usize) -> Mesh {
     let faces = (0..n)
         .flat_map(|k| [[0, ring(k), ring(k + 1)], [1, ring(k + 1), ring(k)]])
         .collect();
-    Mesh { vertices, faces }
+    IndexedMesh { vertices, faces }
 }
 
-fn triangles_of(mesh: &Mesh, positions: &[Vec3]) -> Vec<Triangle> {
+fn triangles_of(mesh: &IndexedMesh, positions: &[Vec3]) -> Vec<Triangle> {
     mesh.faces
         .iter()
         .map(|f| Triangle {

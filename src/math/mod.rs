@@ -2,9 +2,11 @@
 //! solid-angle ↔ area conversions every integrator uses.
 
 mod frame;
+mod icosphere;
 mod warp;
 
 pub use frame::Frame;
+pub use icosphere::{icosphere, IndexedMesh};
 pub use warp::*;
 
 use glam::Vec3;

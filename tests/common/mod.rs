@@ -15,68 +15,11 @@ use std::sync::Arc;
 /// geometric (counter-clockwise) normal points inwards. Returns its triangles and the smallest
 /// distance from the centre to a face plane (the tessellation's inscribed radius).
 pub fn inward_icosphere(levels: u32) -> (Vec<[Vec3; 3]>, f32) {
-    let t = (1.0 + 5f32.sqrt()) / 2.0;
-    let mut verts: Vec<Vec3> = [
-        (-1.0, t, 0.0),
-        (1.0, t, 0.0),
-        (-1.0, -t, 0.0),
-        (1.0, -t, 0.0),
-        (0.0, -1.0, t),
-        (0.0, 1.0, t),
-        (0.0, -1.0, -t),
-        (0.0, 1.0, -t),
-        (t, 0.0, -1.0),
-        (t, 0.0, 1.0),
-        (-t, 0.0, -1.0),
-        (-t, 0.0, 1.0),
-    ]
-    .iter()
-    .map(|&(x, y, z)| Vec3::new(x, y, z).normalize())
-    .collect();
-    let mut faces: Vec<[usize; 3]> = vec![
-        [0, 11, 5],
-        [0, 5, 1],
-        [0, 1, 7],
-        [0, 7, 10],
-        [0, 10, 11],
-        [1, 5, 9],
-        [5, 11, 4],
-        [11, 10, 2],
-        [10, 7, 6],
-        [7, 1, 8],
-        [3, 9, 4],
-        [3, 4, 2],
-        [3, 2, 6],
-        [3, 6, 8],
-        [3, 8, 9],
-        [4, 9, 5],
-        [2, 4, 11],
-        [6, 2, 10],
-        [8, 6, 7],
-        [9, 8, 1],
-    ];
-    for _ in 0..levels {
-        let mut cache = std::collections::HashMap::new();
-        let mut mid = |a: usize, b: usize, verts: &mut Vec<Vec3>| {
-            *cache.entry((a.min(b), a.max(b))).or_insert_with(|| {
-                verts.push(((verts[a] + verts[b]) * 0.5).normalize());
-                verts.len() - 1
-            })
-        };
-        let mut next = Vec::with_capacity(faces.len() * 4);
-        for [a, b, c] in faces {
-            let ab = mid(a, b, &mut verts);
-            let bc = mid(b, c, &mut verts);
-            let ca = mid(c, a, &mut verts);
-            next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
-        }
-        faces = next;
-    }
+    let mesh = bidirlab::math::icosphere(levels);
     let mut inscribed = f32::INFINITY;
-    let tris = faces
-        .iter()
-        .map(|&[a, b, c]| {
-            let p = [verts[a], verts[b], verts[c]];
+    let tris = mesh
+        .triangles()
+        .map(|p| {
             let mut n = (p[1] - p[0]).cross(p[2] - p[0]).normalize();
             let outward = n.dot(p[0]) > 0.0;
             if outward {
