@@ -50,7 +50,7 @@ fn random_settings(rng: &mut Pcg32) -> RenderSettings {
         "vcm" => &[("mode", "bpm"), ("mode", "ppm"), ("radius", "1e3")],
         _ => &[("max_depth", "1"), ("max_depth", "64"), ("max_depth", "-3")],
     };
-    if rng.next_u32() % 2 == 0 {
+    if rng.next_u32().is_multiple_of(2) {
         let (k, v) = params[(rng.next_u32() as usize) % params.len()];
         s = s.with_param(k, v);
     }
