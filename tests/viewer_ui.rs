@@ -247,13 +247,39 @@ fn screenshot_is_the_picture_shown_and_exr_the_linear_layer() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// Live bytes on Rust's heap (ours, egui's, wgpu's), to tell a leak of ours from growth in
+/// the C libraries beneath (Mesa allocates with its own malloc calls, not through this).
+struct CountingAllocator;
+
+static LIVE_HEAP_BYTES: std::sync::atomic::AtomicIsize = std::sync::atomic::AtomicIsize::new(0);
+
+// SAFETY: every call is forwarded to the system allocator unchanged; only a counter is added.
+unsafe impl std::alloc::GlobalAlloc for CountingAllocator {
+    unsafe fn alloc(&self, layout: std::alloc::Layout) -> *mut u8 {
+        LIVE_HEAP_BYTES.fetch_add(layout.size() as isize, std::sync::atomic::Ordering::Relaxed);
+        std::alloc::System.alloc(layout)
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: std::alloc::Layout) {
+        LIVE_HEAP_BYTES.fetch_sub(layout.size() as isize, std::sync::atomic::Ordering::Relaxed);
+        std::alloc::System.dealloc(ptr, layout)
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: CountingAllocator = CountingAllocator;
+
+fn live_heap_mib() -> f64 {
+    LIVE_HEAP_BYTES.load(std::sync::atomic::Ordering::Relaxed) as f64 / (1024.0 * 1024.0)
+}
+
 /// The viewer's own threads (the session feed and the snapshot poller) through hundreds of
 /// restarts: every integrator in turn, pauses, the comparison on and off, frames stepped in
 /// between. Each switch must reach its new render within the watchdog's minute (a deadlock
-/// fails here, not on CI's time limit), and resident memory stays flat after the first two
-/// rounds (`BIDIRLAB_VIEWER_SOAK_ROUNDS` runs more).
-#[test]
-fn switching_for_a_while_keeps_the_window_alive_and_flat() {
+/// fails here, not on CI's time limit), and the heap stays flat after the first two rounds.
+/// `soak_viewer_short` runs four rounds in the ordinary suite; `cargo test --release
+/// -- --ignored soak` runs `soak_viewer_long` beside the session's `soak_long`, for
+/// `BIDIRLAB_SOAK_SECONDS` (300 by default).
+fn soak_viewer(duration: Duration, min_rounds: usize) {
     let Some(mut h) = harness() else { return };
     wait_for(&mut h, "a first frame", |a| a.frame.is_some());
     let names = bidirlab::integrators::names();
@@ -264,11 +290,8 @@ fn switching_for_a_while_keeps_the_window_alive_and_flat() {
     };
     let (mut warm, mut switches) = (None, 0);
     let t0 = Instant::now();
-    let rounds = std::env::var("BIDIRLAB_VIEWER_SOAK_ROUNDS")
-        .ok()
-        .and_then(|r| r.parse().ok())
-        .unwrap_or(4);
-    for round in 0..rounds {
+    let mut round = 0;
+    while round < min_rounds || t0.elapsed() < duration {
         for name in &names {
             click(&mut h, "integrator");
             click(&mut h, name);
@@ -287,25 +310,55 @@ fn switching_for_a_while_keeps_the_window_alive_and_flat() {
             }
             h.run_steps(3);
         }
-        eprintln!("round {round}: resident {:?} MiB", rss());
-        // The first round allocates each integrator's first film, maps and caches (+30 MiB
-        // here); from the second on, 8 rounds measured 183 to 193 MiB.
+        eprintln!(
+            "round {round}: resident {:?} MiB, Rust heap {:.1} MiB",
+            rss(),
+            live_heap_mib()
+        );
         if round == 1 {
-            warm = rss();
+            warm = Some(live_heap_mib());
         }
+        round += 1;
     }
     h.state_mut().state.compare = false;
     wait_for(&mut h, "a frame after the last switch", |a| {
         a.frame.as_ref().is_some_and(|f| f.spp >= 1)
     });
-    let end = rss();
+    let (heap, resident) = (live_heap_mib(), rss());
     eprintln!(
-        "{switches} switches in {:.0} s; resident {warm:?} MiB after two rounds, {end:?} at the end",
+        "{switches} switches in {:.0} s; Rust heap {warm:?} MiB after two rounds, {heap:.1} at the end; resident {resident:?} MiB",
         t0.elapsed().as_secs_f64()
     );
-    if let (Some(a), Some(b)) = (warm, end) {
-        assert!(b - a < 48.0, "resident memory grew {:.1} MiB", b - a);
-    }
+    // Measured on 2026-12-15 (lavapipe): the Rust heap stayed between 11 and 29 MiB over 26
+    // rounds with no trend, while resident memory rose from 167 to 285 MiB over the first 15
+    // rounds and stayed there: that growth is beneath Rust's allocator (Mesa's software
+    // Vulkan, glibc's arenas), so the heap is what is held flat, and resident memory only
+    // against a gross leak.
+    let warm = warm.unwrap_or(heap);
+    assert!(
+        heap - warm < 32.0,
+        "the Rust heap grew {:.1} MiB after warm-up",
+        heap - warm
+    );
+    assert!(
+        resident.is_none_or(|r| r < 1024.0),
+        "resident {resident:?} MiB"
+    );
+}
+
+#[test]
+fn soak_viewer_short() {
+    soak_viewer(Duration::ZERO, 4);
+}
+
+#[test]
+#[ignore = "minutes long: cargo test --release -- --ignored soak"]
+fn soak_viewer_long() {
+    let seconds = std::env::var("BIDIRLAB_SOAK_SECONDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(300);
+    soak_viewer(Duration::from_secs(seconds), 4);
 }
 
 /// An export into a folder that cannot be written says so in the window, naming the file,
