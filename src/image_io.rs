@@ -4,6 +4,7 @@
 //! file nor destroys the previous one.
 
 use crate::film::LayerImage;
+use crate::scene::LoadLimits;
 use crate::Color;
 use std::path::{Path, PathBuf};
 
@@ -182,15 +183,94 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), ImageError> {
     })
 }
 
-/// Reads a linear EXR (or any format the image crate knows, converted to linear float as is).
+/// Reads a linear EXR (or any format the image crate knows, converted to linear float as is),
+/// within the default [`LoadLimits`]: its size and its header's dimensions are checked before
+/// it is read or decoded.
 pub fn read_image(path: &Path) -> Result<LayerImage, ImageError> {
-    let img = image::open(path).map_err(|e| err(path, format!("cannot read image: {e}")))?;
+    read_image_with(path, &LoadLimits::default())
+}
+
+/// [`read_image`] within `limits`.
+pub fn read_image_with(path: &Path, limits: &LoadLimits) -> Result<LayerImage, ImageError> {
+    let size = std::fs::metadata(path)
+        .map_err(|e| err(path, format!("cannot read image: {e}")))?
+        .len();
+    limits
+        .check_bytes("the file", size)
+        .map_err(|e| err(path, e))?;
+    let bytes = std::fs::read(path).map_err(|e| err(path, format!("cannot read image: {e}")))?;
+    read_image_bytes(path, &bytes, limits)
+}
+
+/// [`read_image`] of a file's bytes already in memory; `file` names it in errors.
+pub fn read_image_bytes(
+    file: &Path,
+    bytes: &[u8],
+    limits: &LoadLimits,
+) -> Result<LayerImage, ImageError> {
+    let img = decode_limited(bytes, "the image", limits, 0).map_err(|e| err(file, e))?;
     let rgb = img.to_rgb32f();
     Ok(LayerImage {
         width: rgb.width(),
         height: rgb.height(),
         pixels: rgb.pixels().map(|p| Color::new(p[0], p[1], p[2])).collect(),
     })
+}
+
+fn reader<'a>(
+    bytes: &'a [u8],
+    what: &str,
+) -> Result<image::ImageReader<std::io::Cursor<&'a [u8]>>, String> {
+    let reader = image::ImageReader::new(std::io::Cursor::new(bytes))
+        .with_guessed_format()
+        .map_err(|e| format!("{what} cannot be read: {e}"))?;
+    use image::ImageFormat::{Jpeg, OpenExr, Png};
+    match reader.format() {
+        Some(Png | Jpeg | OpenExr) => Ok(reader),
+        Some(other) => Err(format!(
+            "{what} is not a PNG, JPEG or EXR image (its bytes are {other:?})"
+        )),
+        None => Err(format!(
+            "{what} is not a PNG, JPEG or EXR image (unknown format)"
+        )),
+    }
+}
+
+/// An encoded image's dimensions from its header, checked against the size limit (the pixel
+/// budget is [`decode_limited`]'s, which knows what earlier textures took).
+pub fn decode_header(bytes: &[u8], what: &str, limits: &LoadLimits) -> Result<(u32, u32), String> {
+    let dims = reader(bytes, what)?
+        .into_dimensions()
+        .map_err(|e| format!("{what} cannot be decoded: {e}"))?;
+    limits.check_image(what, dims, 0)?;
+    Ok(dims)
+}
+
+/// Decodes an encoded image (PNG, JPEG or EXR, told by its first bytes) once its header's
+/// dimensions pass `limits` (with `used` texels already taken; see [`LoadLimits::check_image`]),
+/// so a small file claiming a huge size (a decompression bomb) is refused before any pixel is
+/// allocated. The decoder's own allocation limit is set to what those dimensions need, as a
+/// second guard for decoders that allocate by other header fields. `what` names the image.
+pub fn decode_limited(
+    bytes: &[u8],
+    what: &str,
+    limits: &LoadLimits,
+    used: u64,
+) -> Result<image::DynamicImage, String> {
+    let dims = decode_header(bytes, what, limits)?;
+    limits.check_image(what, dims, used)?;
+    let mut reader = reader(bytes, what)?;
+    let mut decoder_limits = image::Limits::default();
+    decoder_limits.max_image_width = Some(dims.0);
+    decoder_limits.max_image_height = Some(dims.1);
+    // The largest decoded layout (4 channels of 32-bit floats), with room for a decoder's
+    // working rows; at least the image crate's default so small images never hit it.
+    let needed = dims.0 as u64 * dims.1 as u64 * 16 + (1 << 20);
+    decoder_limits.max_alloc = Some(needed.max(512 << 20));
+    reader.limits(decoder_limits);
+    reader
+        .decode()
+        .map_err(|e| format!("{what} cannot be decoded: {e}"))
 }
 
 #[cfg(test)]

@@ -1,6 +1,6 @@
 //! Broken scene files get an error that names the file and the problem, never a panic.
 
-use bidirlab::scene::{builtin, load};
+use bidirlab::scene::{builtin, load, load_with, LoadLimits, LoadOptions};
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 
@@ -16,13 +16,23 @@ fn scratch(name: &str) -> PathBuf {
 
 fn write_json(name: &str, v: &Value) -> PathBuf {
     let p = scratch(name);
-    std::fs::write(&p, serde_json::to_vec(v).unwrap()).unwrap();
+    let bytes = serde_json::to_vec(v).unwrap();
+    std::fs::write(&p, &bytes).unwrap();
+    // These files seed the fuzzers (fuzz/seeds/gltf_bytes was written this way).
+    if let Some(dir) = std::env::var_os("BIDIRLAB_SEED_DIR") {
+        std::fs::write(Path::new(&dir).join(name), &bytes).unwrap();
+    }
     p
 }
 
 /// Loads `path`, expecting an error mentioning the file and every one of `words`.
 fn expect_error(path: &Path, words: &[&str]) -> String {
-    let e = match load(path) {
+    expect_error_with(path, &LoadOptions::default(), words)
+}
+
+/// [`expect_error`] with load `options`.
+fn expect_error_with(path: &Path, options: &LoadOptions, words: &[&str]) -> String {
+    let e = match load_with(path, options) {
         Ok(_) => panic!("{} loaded without error", path.display()),
         Err(e) => e.to_string(),
     };
@@ -254,7 +264,7 @@ fn absurd_accessor_counts() {
     }));
     v["meshes"][0]["primitives"][0]["attributes"]["POSITION"] = json!(acc);
     let p = write_json("huge.gltf", &v);
-    expect_error(&p, &["accessor"]);
+    expect_error(&p, &["accessor", "10000000000 elements", "--max-accessor-count"]);
     let mut v = cornell_json();
     v["accessors"][0]["count"] = json!(0);
     let p = write_json("empty.gltf", &v);
@@ -286,11 +296,13 @@ fn camera_by_name() {
     assert!(first.ignored.iter().any(|i| i.contains("camera node")));
     let options = bidirlab::scene::LoadOptions {
         camera: Some("high".into()),
+        ..Default::default()
     };
     let high = bidirlab::scene::load_with(&p, &options).unwrap();
     assert_eq!(high.camera.position.y, 0.5);
     let missing = bidirlab::scene::LoadOptions {
         camera: Some("low".into()),
+        ..Default::default()
     };
     let e = match bidirlab::scene::load_with(&p, &missing) {
         Ok(_) => panic!("a missing camera name was accepted"),
@@ -300,4 +312,254 @@ fn camera_by_name() {
         e.contains("'low'") && e.contains("high") && e.contains("two-cameras.gltf"),
         "{e}"
     );
+}
+
+/// Load options with `limits` changed from the defaults by `f`.
+fn limited(f: impl FnOnce(&mut LoadLimits)) -> LoadOptions {
+    let mut limits = LoadLimits::default();
+    f(&mut limits);
+    LoadOptions {
+        camera: None,
+        limits,
+    }
+}
+
+/// CRC-32 (ISO 3309, as PNG chunks use it), bit by bit: the tests craft PNG headers.
+fn crc32(bytes: &[u8]) -> u32 {
+    let mut crc = !0u32;
+    for &b in bytes {
+        crc ^= b as u32;
+        for _ in 0..8 {
+            crc = if crc & 1 != 0 {
+                (crc >> 1) ^ 0xEDB8_8320
+            } else {
+                crc >> 1
+            };
+        }
+    }
+    !crc
+}
+
+/// A PNG (8-bit RGBA) whose IHDR claims `width` × `height` and whose IDAT is `idat` as given:
+/// with a real image's IDAT it is that image, with a few bytes a decompression bomb's header.
+fn png(width: u32, height: u32, idat: &[u8]) -> Vec<u8> {
+    let mut out = b"\x89PNG\r\n\x1a\n".to_vec();
+    let mut chunk = |kind: &[u8], data: &[u8]| {
+        out.extend((data.len() as u32).to_be_bytes());
+        let body = [kind, data].concat();
+        out.extend(&body);
+        out.extend(crc32(&body).to_be_bytes());
+    };
+    let mut ihdr = Vec::new();
+    ihdr.extend(width.to_be_bytes());
+    ihdr.extend(height.to_be_bytes());
+    ihdr.extend([8, 6, 0, 0, 0]); // 8 bits, RGBA, deflate, adaptive filters, no interlace
+    chunk(b"IHDR", &ihdr);
+    chunk(b"IDAT", idat);
+    chunk(b"IEND", &[]);
+    out
+}
+
+/// An uncompressed zlib stream (stored deflate blocks) of `data`: a valid IDAT without a
+/// compressor.
+fn zlib_stored(data: &[u8]) -> Vec<u8> {
+    let mut out = vec![0x78, 0x01];
+    let blocks: Vec<&[u8]> = data.chunks(65535).collect();
+    for (i, block) in blocks.iter().enumerate() {
+        out.push((i + 1 == blocks.len()) as u8);
+        let len = block.len() as u16;
+        out.extend(len.to_le_bytes());
+        out.extend((!len).to_le_bytes());
+        out.extend(*block);
+    }
+    let (mut a, mut b) = (1u32, 0u32);
+    for &x in data {
+        a = (a + x as u32) % 65521;
+        b = (b + a) % 65521;
+    }
+    out.extend(((b << 16) | a).to_be_bytes());
+    out
+}
+
+/// A real `side` × `side` RGBA PNG of mid grey.
+fn grey_png(side: u32) -> Vec<u8> {
+    let row: Vec<u8> = std::iter::once(0) // filter type None
+        .chain(std::iter::repeat_n(128, side as usize * 4))
+        .collect();
+    png(side, side, &zlib_stored(&row.repeat(side as usize)))
+}
+
+/// The Cornell box with each of `images` (encoded bytes) as a data-URI image, and material 0's
+/// base colour reading texture `t` for each `t` of `textures`, whose sources are image
+/// indices: `textures[t]` is texture t's image.
+fn with_textures(images: &[Vec<u8>], textures: &[usize]) -> Value {
+    use base64_for_tests::encode;
+    let mut v = cornell_json();
+    v["images"] = images
+        .iter()
+        .map(|b| json!({ "uri": format!("data:image/png;base64,{}", encode(b)) }))
+        .collect();
+    v["textures"] = textures.iter().map(|&i| json!({ "source": i })).collect();
+    // One material per texture, so each texture is decoded: the walls take them in turn.
+    for (t, _) in textures.iter().enumerate() {
+        v["materials"][t]["pbrMetallicRoughness"]["baseColorTexture"] = json!({ "index": t });
+    }
+    v
+}
+
+/// Base64 (RFC 4648) for the data URIs above, so the tests need no dependency of their own.
+mod base64_for_tests {
+    pub fn encode(bytes: &[u8]) -> String {
+        const ABC: &[u8] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+        let mut out = String::new();
+        for c in bytes.chunks(3) {
+            let n = (c[0] as u32) << 16
+                | (*c.get(1).unwrap_or(&0) as u32) << 8
+                | *c.get(2).unwrap_or(&0) as u32;
+            for i in 0..4 {
+                if i <= c.len() {
+                    out.push(ABC[(n >> (18 - 6 * i) & 63) as usize] as char);
+                } else {
+                    out.push('=');
+                }
+            }
+        }
+        out
+    }
+}
+
+/// A textured scene within the limits loads, and its texture has the image's size: the
+/// crafted PNGs below are real PNGs, so what fails on them is the limit.
+#[test]
+fn a_crafted_png_texture_loads() {
+    let p = write_json("grey-texture.gltf", &with_textures(&[grey_png(4)], &[0]));
+    let s = load(&p).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!((s.textures[0].width, s.textures[0].height), (4, 4));
+    // sRGB 128 is linear 0.216.
+    assert!((s.textures[0].texels[0].x - 0.2158).abs() < 1e-3);
+}
+
+/// A decompression bomb: a 100-byte PNG whose header claims 65535 × 65535 pixels (16 GiB as
+/// RGBA) is refused from its header, before the decoder allocates anything.
+#[test]
+fn png_bomb_is_refused_from_its_header() {
+    let bomb = png(65535, 65535, &zlib_stored(&[0; 16]));
+    let p = write_json("png-bomb.gltf", &with_textures(&[bomb], &[0]));
+    expect_error(
+        &p,
+        &["image 0", "65535 × 65535", "16384 × 16384", "--max-image-size"],
+    );
+}
+
+/// The texel budget counts every texture decoded: one 64 × 64 image used by three textures
+/// is three textures' worth, so a small file cannot multiply one image without bound.
+#[test]
+fn texel_budget_counts_each_texture() {
+    let p = write_json(
+        "three-textures.gltf",
+        &with_textures(&[grey_png(64)], &[0, 0, 0]),
+    );
+    let two = limited(|l| l.max_image_pixels = 2 * 64 * 64);
+    expect_error_with(
+        &p,
+        &two,
+        &["image 0 (texture 2)", "64 × 64", "8192", "--max-image-pixels"],
+    );
+    let three = limited(|l| l.max_image_pixels = 3 * 64 * 64);
+    assert_eq!(load_with(&p, &three).unwrap().textures.len(), 3);
+}
+
+/// A texture whose image fails to decode is an error naming the image, never a black or
+/// missing texture: a PNG header with a corrupt body, and bytes of no image format.
+#[test]
+fn undecodable_texture_is_an_error() {
+    let corrupt = png(4, 4, b"not a zlib stream");
+    let p = write_json("corrupt-texture.gltf", &with_textures(&[corrupt], &[0]));
+    expect_error(&p, &["image 0", "cannot be decoded"]);
+    let p = write_json(
+        "not-an-image.gltf",
+        &with_textures(&[b"GIF89a, or nothing".to_vec()], &[0]),
+    );
+    expect_error(&p, &["image 0", "not a PNG, JPEG or EXR"]);
+}
+
+/// A buffer whose byteLength claims a petabyte is refused before anything is read.
+#[test]
+fn huge_buffer_byte_length() {
+    let mut v = cornell_json();
+    v["buffers"][0]["byteLength"] = json!(1u64 << 50);
+    let p = write_json("petabyte.gltf", &v);
+    expect_error(
+        &p,
+        &["buffer 0 (byteLength)", "1125899906842624", "--max-buffer-bytes"],
+    );
+}
+
+/// The node count, the hierarchy's depth and the triangle count each have their limit; the
+/// Cornell box has 9 nodes, 36 triangles and depth 0, so it passes exactly at those values.
+#[test]
+fn node_and_triangle_limits() {
+    let p = Path::new("assets/cornell-box.gltf");
+    expect_error_with(p, &limited(|l| l.max_nodes = 8), &["9 nodes", "--max-nodes"]);
+    expect_error_with(
+        p,
+        &limited(|l| l.max_triangles = 35),
+        &["36", "over the limit of 35", "--max-triangles"],
+    );
+    let exact = limited(|l| {
+        l.max_nodes = 9;
+        l.max_triangles = 36;
+        l.max_node_depth = 0;
+    });
+    assert_eq!(load_with(p, &exact).unwrap().triangles.len(), 36);
+    // A chain of 2000 nodes, each the child of the one before: over the default depth.
+    let mut v = cornell_json();
+    let first = v["nodes"].as_array().unwrap().len();
+    for i in 0..2000 {
+        v["nodes"]
+            .as_array_mut()
+            .unwrap()
+            .push(json!({ "children": [first + i + 1] }));
+    }
+    v["nodes"].as_array_mut().unwrap().push(json!({ "mesh": 0 }));
+    v["scenes"][0]["nodes"].as_array_mut().unwrap().push(json!(first));
+    let p = write_json("deep.gltf", &v);
+    expect_error(&p, &["1025 levels deep", "over the limit of 1024", "--max-node-depth"]);
+}
+
+/// One mesh instanced by many nodes multiplies its triangles: the count is checked per
+/// instance, before the instance's triangles are made.
+#[test]
+fn instanced_triangles_count_per_instance() {
+    let mut v = cornell_json();
+    let first = v["nodes"].as_array().unwrap().len();
+    for i in 0..1000 {
+        v["nodes"].as_array_mut().unwrap().push(json!({ "mesh": 0 }));
+        v["scenes"][0]["nodes"]
+            .as_array_mut()
+            .unwrap()
+            .push(json!(first + i));
+    }
+    let p = write_json("instanced.gltf", &v);
+    let options = limited(|l| l.max_triangles = 500);
+    let e = expect_error_with(&p, &options, &["over the limit of 500", "--max-triangles"]);
+    assert!(e.contains("mesh 0"), "{e}");
+}
+
+/// The command line's limit flags reach the loader: the Cornell box fails `info` under
+/// `--max-triangles 35` with the flag named, and loads under 36.
+#[test]
+fn limit_flags_override_the_defaults() {
+    let info = |max: &str| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_bidirlab"))
+            .args(["info", "assets/cornell-box.gltf", "--max-triangles", max])
+            .output()
+            .unwrap()
+    };
+    let refused = info("35");
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(!refused.status.success());
+    assert!(stderr.contains("cornell-box.gltf") && stderr.contains("--max-triangles"), "{stderr}");
+    let ok = info("36");
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
 }

@@ -55,9 +55,7 @@ pub fn render(
             ))
         }
     }
-    let options = bidirlab::scene::LoadOptions {
-        camera: args.camera.clone(),
-    };
+    let options = args.limits.options(args.camera.clone());
     let scene = Arc::new(builtin::open_with(scene_name, &options).map_err(|e| e.to_string())?);
     let mut settings = settings_from(args, &scene)?;
     if let Some(t) = time {
@@ -154,7 +152,11 @@ pub fn compare(image: &Path, reference: &Path) -> Result<(), String> {
     Ok(())
 }
 
-pub fn info(scene: Option<&str>, list_integrators: bool) -> Result<(), String> {
+pub fn info(
+    scene: Option<&str>,
+    list_integrators: bool,
+    limits: &super::LimitArgs,
+) -> Result<(), String> {
     if list_integrators || scene.is_none() {
         println!("integrators:");
         for i in integrators::registry() {
@@ -178,7 +180,7 @@ pub fn info(scene: Option<&str>, list_integrators: bool) -> Result<(), String> {
         }
     }
     let Some(name) = scene else { return Ok(()) };
-    let scene = builtin::open(name).map_err(|e| e.to_string())?;
+    let scene = builtin::open_with(name, &limits.options(None)).map_err(|e| e.to_string())?;
     print!("{}", describe_scene(&scene));
     Ok(())
 }

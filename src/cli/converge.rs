@@ -54,6 +54,8 @@ pub struct ConvergeArgs {
     /// Output folder (created if missing)
     #[arg(long, short = 'o', value_name = "DIR")]
     pub output: PathBuf,
+    #[command(flatten)]
+    pub limits: super::LimitArgs,
 }
 
 #[derive(clap::Args, Debug)]
@@ -119,7 +121,9 @@ pub fn converge(a: &ConvergeArgs) -> Result<(), String> {
         shared.push(("max_depth".into(), d.to_string()));
     }
     check_shared_params(&specs, &shared)?;
-    let scene = Arc::new(builtin::open(&a.scene).map_err(|e| e.to_string())?);
+    let scene = Arc::new(
+        builtin::open_with(&a.scene, &a.limits.options(None)).map_err(|e| e.to_string())?,
+    );
     let base = a.image.settings("mis", &scene);
     let settings = specs
         .iter()

@@ -52,6 +52,57 @@ impl ImageArgs {
     }
 }
 
+/// The limits on what a scene file may ask for (`bidirlab::scene::LoadLimits`), for scenes
+/// larger than its defaults; each error over a limit names its flag.
+#[derive(clap::Args, Clone, Debug, Default)]
+pub struct LimitArgs {
+    /// Largest buffer, scene file, or external buffer or image file, in bytes [default: 2 GiB]
+    #[arg(long, value_name = "BYTES")]
+    pub max_buffer_bytes: Option<u64>,
+    /// Most elements in one accessor [default: 2^26]
+    #[arg(long, value_name = "N")]
+    pub max_accessor_count: Option<u64>,
+    /// Largest width and height of one image [default: 16384]
+    #[arg(long, value_name = "PIXELS")]
+    pub max_image_size: Option<u32>,
+    /// Most texels of all the scene's textures together [default: 2^27]
+    #[arg(long, value_name = "N")]
+    pub max_image_pixels: Option<u64>,
+    /// Most triangles in the scene, instances included [default: 2^25]
+    #[arg(long, value_name = "N")]
+    pub max_triangles: Option<u64>,
+    /// Most nodes in the file [default: 2^20]
+    #[arg(long, value_name = "N")]
+    pub max_nodes: Option<u64>,
+    /// Deepest node hierarchy [default: 1024]
+    #[arg(long, value_name = "LEVELS")]
+    pub max_node_depth: Option<u64>,
+}
+
+impl LimitArgs {
+    /// The default limits with the flags given.
+    pub fn limits(&self) -> bidirlab::scene::LoadLimits {
+        let d = bidirlab::scene::LoadLimits::default();
+        bidirlab::scene::LoadLimits {
+            max_buffer_bytes: self.max_buffer_bytes.unwrap_or(d.max_buffer_bytes),
+            max_accessor_count: self.max_accessor_count.unwrap_or(d.max_accessor_count),
+            max_image_size: self.max_image_size.unwrap_or(d.max_image_size),
+            max_image_pixels: self.max_image_pixels.unwrap_or(d.max_image_pixels),
+            max_triangles: self.max_triangles.unwrap_or(d.max_triangles),
+            max_nodes: self.max_nodes.unwrap_or(d.max_nodes),
+            max_node_depth: self.max_node_depth.unwrap_or(d.max_node_depth),
+        }
+    }
+
+    /// Load options with these limits and `camera`.
+    pub fn options(&self, camera: Option<String>) -> bidirlab::scene::LoadOptions {
+        bidirlab::scene::LoadOptions {
+            camera,
+            limits: self.limits(),
+        }
+    }
+}
+
 /// Options of the commands that render one integrator.
 #[derive(clap::Args, Clone, Debug)]
 pub struct RenderArgs {
@@ -66,6 +117,8 @@ pub struct RenderArgs {
     /// Integrator parameter KEY=VALUE (repeatable)
     #[arg(long = "param", short = 'p', value_name = "KEY=VALUE")]
     pub params: Vec<String>,
+    #[command(flatten)]
+    pub limits: LimitArgs,
 }
 
 #[derive(Subcommand)]
@@ -139,6 +192,8 @@ enum Command {
         /// List the integrators and their parameters
         #[arg(long)]
         integrators: bool,
+        #[command(flatten)]
+        limits: LimitArgs,
     },
     /// Run integrators for equal time against a reference: error over time, plots, summary
     Converge(converge::ConvergeArgs),
@@ -275,7 +330,11 @@ pub fn run() -> i32 {
             smallvcm,
             threads,
         }),
-        Some(Command::Info { scene, integrators }) => commands::info(scene.as_deref(), integrators),
+        Some(Command::Info {
+            scene,
+            integrators,
+            limits,
+        }) => commands::info(scene.as_deref(), integrators, &limits),
         Some(Command::Converge(args)) => converge::converge(&args),
         Some(Command::Report(args)) => converge::report(&args),
     };

@@ -3,7 +3,7 @@
 //! loader never panics on bad input (a panic inside the gltf crate is caught and reported too).
 
 use super::{
-    AlphaMode, Material, PunctualLight, SceneBuilder, SceneError, Texture, TextureRef, Triangle,
+    AlphaMode, LoadLimits, Material, PunctualLight, SceneBuilder, SceneError, Texture, TextureRef, Triangle,
     UvTransform, WrapMode,
 };
 use crate::camera::Camera;
@@ -11,6 +11,7 @@ use crate::scene::Scene;
 use crate::Color;
 use glam::{Mat3, Mat4, Vec2, Vec3, Vec4};
 use gltf::mesh::Mode;
+use std::borrow::Cow;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
@@ -29,6 +30,8 @@ pub struct LoadOptions {
     /// The camera to use, by node or camera name (`SCENES.md`: the first camera node, "or the
     /// one named by the user").
     pub camera: Option<String>,
+    /// What the file may make the loader allocate.
+    pub limits: LoadLimits,
 }
 
 /// Loads a scene file from disk.
@@ -42,6 +45,13 @@ pub fn load_with(path: &Path, options: &LoadOptions) -> Result<Scene, SceneError
         file: path.to_path_buf(),
         message,
     };
+    let size = std::fs::metadata(path)
+        .map_err(|e| fail(format!("cannot read the file: {e}")))?
+        .len();
+    options
+        .limits
+        .check_bytes("the file", size)
+        .map_err(fail)?;
     let bytes = std::fs::read(path).map_err(|e| fail(format!("cannot read the file: {e}")))?;
     let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
     let name = path
@@ -135,6 +145,7 @@ fn import(
     base: Option<&Path>,
     options: &LoadOptions,
 ) -> Result<Scene, String> {
+    let limits = &options.limits;
     let gltf::Gltf { document, blob } = gltf::Gltf::from_slice(bytes).map_err(describe)?;
     // Name a missing external file before the gltf crate reports a bare I/O error.
     let external = |uri: &str, what: &str| -> Result<(), String> {
@@ -153,18 +164,18 @@ fn import(
                 "{what} refers to the external file '{uri}', which an embedded scene cannot have"
             ));
         };
-        let decoded = percent_decode(uri.strip_prefix("file://").unwrap_or(uri));
-        let file = base.join(&decoded);
-        if file.is_file() {
-            Ok(())
-        } else {
-            Err(format!(
+        let file = external_path(base, uri);
+        // The gltf crate reads a whole file without looking at its size.
+        match std::fs::metadata(&file) {
+            Ok(m) if m.is_file() => limits.check_bytes(&format!("{what} ('{uri}')"), m.len()),
+            _ => Err(format!(
                 "{what} refers to '{uri}', which does not exist ({})",
                 file.display()
-            ))
+            )),
         }
     };
     for b in document.buffers() {
+        limits.check_bytes(&format!("buffer {} (byteLength)", b.index()), b.length() as u64)?;
         if let gltf::buffer::Source::Uri(uri) = b.source() {
             external(uri, &format!("buffer {}", b.index()))?;
         }
@@ -175,13 +186,16 @@ fn import(
         }
     }
     let buffers = gltf::import_buffers(&document, base, blob).map_err(describe)?;
+    // Each image's encoded bytes, its header read now (an unknown format or a size over the
+    // limits fails here, before any pixel is allocated); it is decoded when a texture uses it.
     let mut images = Vec::new();
     for img in document.images() {
-        let data =
-            gltf::image::Data::from_source(img.source(), base.or(Some(Path::new("."))), &buffers)
-                .map_err(|e| format!("image {} cannot be decoded: {}", img.index(), describe(e)))?;
-        images.push(data);
+        let what = format!("image {}", img.index());
+        let encoded = encoded_image(&img, base, &buffers).map_err(|e| format!("{what}: {e}"))?;
+        crate::image_io::decode_header(&encoded, &what, limits)?;
+        images.push(encoded);
     }
+    let mut texels_used = 0u64;
 
     let mut b = SceneBuilder::new(name);
     let mut ignored = BTreeSet::new();
@@ -211,9 +225,17 @@ fn import(
         if let Some(&i) = texture_cache.get(&key) {
             return Ok(i);
         }
-        let image = images
-            .get(t.source().index())
+        let image_index = t.source().index();
+        let encoded = images
+            .get(image_index)
             .ok_or_else(|| format!("texture {} points to a missing image", t.index()))?;
+        let image = crate::image_io::decode_limited(
+            encoded,
+            &format!("image {image_index} (texture {})", t.index()),
+            limits,
+            texels_used,
+        )?;
+        texels_used += image.width() as u64 * image.height() as u64;
         let wrap = |w: gltf::texture::WrappingMode| match w {
             gltf::texture::WrappingMode::Repeat => WrapMode::Repeat,
             gltf::texture::WrappingMode::MirroredRepeat => WrapMode::MirroredRepeat,
@@ -221,11 +243,10 @@ fn import(
         };
         let sampler = t.sampler();
         let tex = decode_image(
-            image,
+            &image,
             srgb,
             (wrap(sampler.wrap_s()), wrap(sampler.wrap_t())),
-        )
-        .map_err(|e| format!("image {}: {e}", t.source().index()))?;
+        );
         textures.push(tex);
         let i = (textures.len() - 1) as u32;
         texture_cache.insert(key, i);
@@ -429,7 +450,14 @@ fn import(
             scene.name().unwrap_or("the first")
         ));
     }
-    let mut stack: Vec<(gltf::Node, Mat4, usize)> =
+    let nodes = document.nodes().len() as u64;
+    if nodes > limits.max_nodes {
+        return Err(format!(
+            "the file has {nodes} nodes, over the limit of {} (--max-nodes)",
+            limits.max_nodes
+        ));
+    }
+    let mut stack: Vec<(gltf::Node, Mat4, u64)> =
         scene.nodes().map(|n| (n, Mat4::IDENTITY, 0)).collect();
     stack.reverse();
     // glTF nodes form disjoint trees; a node reached twice (shared or in a cycle) would
@@ -445,8 +473,12 @@ fn import(
                 node.index()
             ));
         }
-        if depth > 1024 {
-            return Err("the node hierarchy is deeper than 1024 levels".into());
+        if depth > limits.max_node_depth {
+            return Err(format!(
+                "node {} is {depth} levels deep, over the limit of {} (--max-node-depth)",
+                node.index(),
+                limits.max_node_depth
+            ));
         }
         let local = Mat4::from_cols_array_2d(&node.transform().matrix());
         let world = parent * local;
@@ -463,6 +495,7 @@ fn import(
                     default_material,
                     &tex_coord_of_material,
                     &mut ignored,
+                    limits,
                 )
                 .map_err(|e| {
                     format!(
@@ -638,91 +671,127 @@ fn top_level_resolution(document: &gltf::Document) -> Result<Option<(u32, u32)>,
     }
 }
 
-fn decode_image(
-    img: &gltf::image::Data,
-    srgb: bool,
-    wrap: (WrapMode, WrapMode),
-) -> Result<Texture, String> {
-    use gltf::image::Format::*;
-    let (w, h) = (img.width, img.height);
-    let n = (w as usize) * (h as usize);
-    let (channels, bytes_per) = match img.format {
-        R8 => (1, 1),
-        R8G8 => (2, 1),
-        R8G8B8 => (3, 1),
-        R8G8B8A8 => (4, 1),
-        R16 => (1, 2),
-        R16G16 => (2, 2),
-        R16G16B16 => (3, 2),
-        R16G16B16A16 => (4, 2),
-        R32G32B32FLOAT => (3, 4),
-        R32G32B32A32FLOAT => (4, 4),
-    };
-    if img.pixels.len() < n * channels * bytes_per {
-        return Err("pixel data is shorter than its size".into());
-    }
-    let channel = |i: usize, c: usize| -> f32 {
-        let c = c.min(channels - 1);
-        let at = (i * channels + c) * bytes_per;
-        match bytes_per {
-            1 => img.pixels[at] as f32 / 255.0,
-            2 => u16::from_le_bytes([img.pixels[at], img.pixels[at + 1]]) as f32 / 65535.0,
-            _ => f32::from_le_bytes([
-                img.pixels[at],
-                img.pixels[at + 1],
-                img.pixels[at + 2],
-                img.pixels[at + 3],
-            ]),
+/// Where an external `uri` (not a data: URI) points, relative to the scene file's folder.
+fn external_path(base: &Path, uri: &str) -> PathBuf {
+    base.join(percent_decode(uri.strip_prefix("file://").unwrap_or(uri)))
+}
+
+/// An image's encoded bytes: a slice of its buffer view, its data URI decoded, or its file
+/// (whose size [`import`] has checked). External files were checked to exist before.
+fn encoded_image<'a>(
+    img: &gltf::Image,
+    base: Option<&Path>,
+    buffers: &'a [gltf::buffer::Data],
+) -> Result<Cow<'a, [u8]>, String> {
+    match img.source() {
+        gltf::image::Source::View { view, .. } => {
+            let (start, len) = (view.offset(), view.length());
+            buffers
+                .get(view.buffer().index())
+                .and_then(|b| b.0.get(start..start.checked_add(len)?))
+                .map(Cow::Borrowed)
+                .ok_or_else(|| {
+                    format!(
+                        "buffer view {} (bytes {start} to {start} + {len}) lies outside buffer {}",
+                        view.index(),
+                        view.buffer().index()
+                    )
+                })
         }
+        gltf::image::Source::Uri { uri, .. } => match uri.strip_prefix("data:") {
+            Some(data) => {
+                let (_, payload) = data
+                    .split_once(";base64,")
+                    .ok_or("its data: URI is not base64 (';base64,' expected)")?;
+                base64::decode(payload)
+                    .map(Cow::Owned)
+                    .map_err(|e| format!("its data: URI is not valid base64: {e}"))
+            }
+            None => {
+                let file = external_path(base.unwrap_or(Path::new(".")), uri);
+                std::fs::read(&file)
+                    .map(Cow::Owned)
+                    .map_err(|e| format!("cannot read '{uri}' ({}): {e}", file.display()))
+            }
+        },
+    }
+}
+
+/// A decoded image as a texture: colour (sRGB-decoded for colour textures of integer
+/// formats; float images are linear already) and alpha where the image has it.
+fn decode_image(img: &image::DynamicImage, srgb: bool, wrap: (WrapMode, WrapMode)) -> Texture {
+    use image::DynamicImage::*;
+    let channels = img.color().channel_count() as usize;
+    let n = img.width() as usize * img.height() as usize;
+    let unorm8 = |v: u8| v as f32 / 255.0;
+    let unorm16 = |v: u16| v as f32 / 65535.0;
+    let (texels, alpha) = match img {
+        ImageLuma8(_) | ImageLumaA8(_) | ImageRgb8(_) | ImageRgba8(_) => {
+            texels(img.as_bytes(), channels, n, unorm8, srgb)
+        }
+        ImageLuma16(b) => texels(b.as_raw(), channels, n, unorm16, srgb),
+        ImageLumaA16(b) => texels(b.as_raw(), channels, n, unorm16, srgb),
+        ImageRgb16(b) => texels(b.as_raw(), channels, n, unorm16, srgb),
+        ImageRgba16(b) => texels(b.as_raw(), channels, n, unorm16, srgb),
+        ImageRgb32F(b) => texels(b.as_raw(), channels, n, |v: f32| v, false),
+        ImageRgba32F(b) => texels(b.as_raw(), channels, n, |v: f32| v, false),
+        other => texels(other.to_rgba8().as_raw(), 4, n, unorm8, srgb),
     };
-    let float = bytes_per == 4;
+    Texture {
+        width: img.width(),
+        height: img.height(),
+        texels,
+        alpha,
+        wrap_s: wrap.0,
+        wrap_t: wrap.1,
+    }
+}
+
+/// `n` texels of `channels` samples each: one channel is grey, two grey + alpha, three RGB,
+/// four RGB + alpha (alpha is linear in glTF, §3.9.2, so the sRGB curve skips it).
+fn texels<T: Copy>(
+    samples: &[T],
+    channels: usize,
+    n: usize,
+    value: impl Fn(T) -> f32,
+    srgb: bool,
+) -> (Vec<Color>, Vec<f32>) {
     let decode = |v: f32| {
-        if srgb && !float {
+        if srgb {
             super::texture::srgb_to_linear(v)
         } else {
             v
         }
     };
-    let texels = (0..n)
-        .map(|i| {
-            // One channel is grey; two are grey + alpha.
-            let (r, g, bch) = if channels <= 2 { (0, 0, 0) } else { (0, 1, 2) };
-            Color::new(
-                decode(channel(i, r)),
-                decode(channel(i, g)),
-                decode(channel(i, bch)),
-            )
+    let pixels = samples.chunks_exact(channels).take(n);
+    let colour = pixels
+        .clone()
+        .map(|p| {
+            let c = |i: usize| decode(value(p[if channels <= 2 { 0 } else { i }]));
+            Color::new(c(0), c(1), c(2))
         })
         .collect();
-    // Two channels are grey + alpha, four RGB + alpha; alpha is linear in glTF (§3.9.2).
     let alpha = if channels == 2 || channels == 4 {
-        (0..n).map(|i| channel(i, channels - 1)).collect()
+        pixels.map(|p| value(p[channels - 1])).collect()
     } else {
         Vec::new()
     };
-    Ok(Texture {
-        width: w,
-        height: h,
-        texels,
-        alpha,
-        wrap_s: wrap.0,
-        wrap_t: wrap.1,
-    })
+    (colour, alpha)
 }
-
-/// More vertices or indices than this in one accessor is taken for a corrupt file rather than
-/// allocated (2^28 elements: 3 GiB of positions).
-const MAX_ACCESSOR_COUNT: usize = 1 << 28;
 
 /// Checks an accessor's element count and that its elements lie inside its buffer view, before
 /// the gltf crate allocates and reads them (a sparse accessor without a view is filled with
 /// `count` zeros, whatever that count says).
-fn check_accessor(a: &gltf::Accessor, what: &str) -> Result<(), String> {
+fn check_accessor(a: &gltf::Accessor, what: &str, limits: &LoadLimits) -> Result<(), String> {
     let count = a.count();
-    if count == 0 || count > MAX_ACCESSOR_COUNT {
+    if count == 0 {
+        return Err(format!("accessor {} ({what}) has no elements", a.index()));
+    }
+    if count as u64 > limits.max_accessor_count {
         return Err(format!(
-            "accessor {} ({what}) has {count} elements (1 to {MAX_ACCESSOR_COUNT} allowed)",
-            a.index()
+            "accessor {} ({what}) has {count} elements, over the limit of {} (--max-accessor-count)",
+            a.index(),
+            limits.max_accessor_count
         ));
     }
     if let Some(view) = a.view() {
@@ -740,6 +809,7 @@ fn check_accessor(a: &gltf::Accessor, what: &str) -> Result<(), String> {
     Ok(())
 }
 
+#[allow(clippy::too_many_arguments)]
 fn add_primitive(
     b: &mut SceneBuilder,
     buffers: &[gltf::buffer::Data],
@@ -748,6 +818,7 @@ fn add_primitive(
     default_material: u32,
     tex_coord_of_material: &[u32],
     ignored: &mut BTreeSet<String>,
+    limits: &LoadLimits,
 ) -> Result<(), String> {
     let mode = prim.mode();
     if !matches!(
@@ -759,10 +830,26 @@ fn add_primitive(
         ));
     }
     for (semantic, accessor) in prim.attributes() {
-        check_accessor(&accessor, &format!("{semantic:?}"))?;
+        check_accessor(&accessor, &format!("{semantic:?}"), limits)?;
     }
     if let Some(indices) = prim.indices() {
-        check_accessor(&indices, "indices")?;
+        check_accessor(&indices, "indices", limits)?;
+    }
+    // The triangles this primitive will add, from its counts, before any is read.
+    let vertices = match (prim.indices(), prim.get(&gltf::Semantic::Positions)) {
+        (Some(a), _) | (None, Some(a)) => a.count() as u64,
+        (None, None) => 0,
+    };
+    let adds = match mode {
+        Mode::Triangles => vertices / 3,
+        _ => vertices.saturating_sub(2),
+    };
+    let total = b.triangles.len() as u64 + adds;
+    if total > limits.max_triangles {
+        return Err(format!(
+            "its {adds} triangles bring the scene to {total}, over the limit of {} (--max-triangles)",
+            limits.max_triangles
+        ));
     }
     let reader = prim.reader(|buf| buffers.get(buf.index()).map(|d| &d.0[..]));
     let positions: Vec<Vec3> = reader

@@ -4,10 +4,12 @@
 
 pub mod builtin;
 mod gltf_load;
+mod limits;
 mod material;
 mod texture;
 
 pub use gltf_load::{load, load_from_slice, load_from_slice_with, load_with, LoadOptions};
+pub use limits::LoadLimits;
 pub use material::{AlphaMode, Material, MaterialModel};
 pub use texture::{Texture, TextureRef, UvTransform, WrapMode};
 
