@@ -264,7 +264,7 @@ fn absurd_accessor_counts() {
     }));
     v["meshes"][0]["primitives"][0]["attributes"]["POSITION"] = json!(acc);
     let p = write_json("huge.gltf", &v);
-    expect_error(&p, &["accessor", "10000000000 elements", "--max-accessor-count"]);
+    expect_error(&p, &["accessor", "10000000000 elements", "16777216", "--max-accessor-count"]);
     let mut v = cornell_json();
     v["accessors"][0]["count"] = json!(0);
     let p = write_json("empty.gltf", &v);
@@ -562,4 +562,32 @@ fn limit_flags_override_the_defaults() {
     assert!(stderr.contains("cornell-box.gltf") && stderr.contains("--max-triangles"), "{stderr}");
     let ok = info("36");
     assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+}
+
+/// Found by fuzzing (gltf_bytes): a POSITION accessor index past the end made the gltf
+/// crate's validation panic (it reads the accessor before checking the index).
+#[test]
+fn position_accessor_out_of_range() {
+    let mut v = cornell_json();
+    v["meshes"][0]["primitives"][0]["attributes"]["POSITION"] = json!(999);
+    let p = write_json("position-999.gltf", &v);
+    expect_error(&p, &["mesh 0 primitive 0", "POSITION", "accessor 999", "does not exist"]);
+}
+
+/// Found by fuzzing (gltf_json): indices of floats reached an `unreachable!()` in the gltf
+/// crate's reader; each accessor the loader reads must have the types glTF allows.
+#[test]
+fn accessor_types_outside_the_spec() {
+    let mut v = cornell_json();
+    let idx = v["meshes"][0]["primitives"][0]["indices"].as_u64().unwrap() as usize;
+    v["accessors"][idx]["componentType"] = json!(5126); // FLOAT
+    let p = write_json("float-indices.gltf", &v);
+    expect_error(&p, &["(indices)", "Scalar of F32", "unsigned"]);
+    let mut v = cornell_json();
+    let pos = v["meshes"][0]["primitives"][0]["attributes"]["POSITION"]
+        .as_u64()
+        .unwrap() as usize;
+    v["accessors"][pos]["componentType"] = json!(5121); // UNSIGNED_BYTE
+    let p = write_json("byte-positions.gltf", &v);
+    expect_error(&p, &["(Positions)", "Vec3 of U8", "VEC3 of floats"]);
 }

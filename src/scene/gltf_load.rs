@@ -146,7 +146,11 @@ fn import(
     options: &LoadOptions,
 ) -> Result<Scene, String> {
     let limits = &options.limits;
-    let gltf::Gltf { document, blob } = gltf::Gltf::from_slice(bytes).map_err(describe)?;
+    let gltf::Gltf { document, blob } =
+        gltf::Gltf::from_slice_without_validation(bytes).map_err(describe)?;
+    let json = document.into_json();
+    check_before_validation(&json)?;
+    let document = gltf::Document::from_json(json).map_err(describe)?;
     // Name a missing external file before the gltf crate reports a bare I/O error.
     let external = |uri: &str, what: &str| -> Result<(), String> {
         if uri.starts_with("data:") {
@@ -597,6 +601,27 @@ fn import(
     Ok(b.build())
 }
 
+/// What the gltf crate's own validation reads before checking it (found by fuzzing): its
+/// POSITION hook indexes the accessors with the primitive's POSITION index unchecked
+/// (gltf-json 1.4.1, mesh.rs:151), so an index past the end panics instead of being reported.
+fn check_before_validation(json: &gltf::json::Root) -> Result<(), String> {
+    use gltf::json::{mesh::Semantic, validation::Checked};
+    for (m, mesh) in json.meshes.iter().enumerate() {
+        for (p, prim) in mesh.primitives.iter().enumerate() {
+            if let Some(i) = prim.attributes.get(&Checked::Valid(Semantic::Positions)) {
+                if i.value() >= json.accessors.len() {
+                    return Err(format!(
+                        "mesh {m} primitive {p}: POSITION is accessor {}, which does not exist ({} accessors)",
+                        i.value(),
+                        json.accessors.len()
+                    ));
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
 /// The file's top-level `extras` as JSON (Null when it has none).
 fn top_level_extras(document: &gltf::Document) -> Result<serde_json::Value, String> {
     match document.as_json().extras.as_ref() {
@@ -810,6 +835,47 @@ fn check_accessor(a: &gltf::Accessor, what: &str, limits: &LoadLimits) -> Result
 }
 
 #[allow(clippy::too_many_arguments)]
+/// The component types and element types glTF 2.0 allows (§3.7.2.1, §3.7.2.2) for what the
+/// loader reads. The gltf crate's readers assume them: any other reaches its `unreachable!()`
+/// (found by fuzzing: float indices) or reads elements of the wrong size.
+fn check_accessor_type(a: &gltf::Accessor, semantic: &gltf::Semantic) -> Result<(), String> {
+    use gltf::accessor::{DataType::*, Dimensions::*};
+    use gltf::Semantic::*;
+    let (dims, types, allowed): (_, &[_], _) = match semantic {
+        Positions | Normals => (Vec3, &[F32], "VEC3 of floats"),
+        Tangents => (Vec4, &[F32], "VEC4 of floats"),
+        TexCoords(_) => (
+            Vec2,
+            &[F32, U8, U16],
+            "VEC2 of floats or normalized unsigned bytes or shorts",
+        ),
+        _ => return Ok(()),
+    };
+    if a.dimensions() != dims || !types.contains(&a.data_type()) {
+        return Err(format!(
+            "accessor {} ({semantic:?}) is {:?} of {:?}; glTF requires {allowed}",
+            a.index(),
+            a.dimensions(),
+            a.data_type()
+        ));
+    }
+    Ok(())
+}
+
+/// Indices are scalars of unsigned bytes, shorts or ints (glTF 2.0 §3.7.2.1).
+fn check_index_type(a: &gltf::Accessor) -> Result<(), String> {
+    use gltf::accessor::{DataType::*, Dimensions::Scalar};
+    if a.dimensions() != Scalar || !matches!(a.data_type(), U8 | U16 | U32) {
+        return Err(format!(
+            "accessor {} (indices) is {:?} of {:?}; glTF requires SCALAR of unsigned bytes, shorts or ints",
+            a.index(),
+            a.dimensions(),
+            a.data_type()
+        ));
+    }
+    Ok(())
+}
+
 fn add_primitive(
     b: &mut SceneBuilder,
     buffers: &[gltf::buffer::Data],
@@ -831,9 +897,11 @@ fn add_primitive(
     }
     for (semantic, accessor) in prim.attributes() {
         check_accessor(&accessor, &format!("{semantic:?}"), limits)?;
+        check_accessor_type(&accessor, &semantic)?;
     }
     if let Some(indices) = prim.indices() {
         check_accessor(&indices, "indices", limits)?;
+        check_index_type(&indices)?;
     }
     // The triangles this primitive will add, from its counts, before any is read.
     let vertices = match (prim.indices(), prim.get(&gltf::Semantic::Positions)) {
