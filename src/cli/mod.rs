@@ -59,7 +59,7 @@ pub struct LimitArgs {
     /// Largest buffer, scene file, or external buffer or image file, in bytes [default: 2 GiB]
     #[arg(long, value_name = "BYTES")]
     pub max_buffer_bytes: Option<u64>,
-    /// Most elements in one accessor [default: 2^26]
+    /// Most elements in one accessor [default: 2^24]
     #[arg(long, value_name = "N")]
     pub max_accessor_count: Option<u64>,
     /// Largest width and height of one image [default: 16384]

@@ -36,7 +36,7 @@ impl Default for LoadLimits {
     fn default() -> Self {
         LoadLimits {
             max_buffer_bytes: 2 << 30,
-            max_accessor_count: 1 << 26,
+            max_accessor_count: 1 << 24,
             max_image_size: 16384,
             max_image_pixels: 1 << 27,
             max_triangles: 1 << 25,
