@@ -591,3 +591,36 @@ fn accessor_types_outside_the_spec() {
     let p = write_json("byte-positions.gltf", &v);
     expect_error(&p, &["(Positions)", "Vec3 of U8", "VEC3 of floats"]);
 }
+
+/// Found by fuzzing (gltf_json): members the gltf crate unwraps without checking. An image
+/// with neither uri nor bufferView, one in a bufferView without a mimeType, and a camera
+/// whose type names a member it lacks each panicked inside the crate.
+#[test]
+fn members_the_gltf_crate_assumes() {
+    let edits: [(&str, fn(&mut Value), &[&str]); 3] = [
+        (
+            "image-without-source.gltf",
+            |v| v["images"] = json!([{ "name": "nothing" }]),
+            &["image 0", "neither a uri nor a bufferView"],
+        ),
+        (
+            "image-without-mime.gltf",
+            |v| v["images"] = json!([{ "bufferView": 0 }]),
+            &["image 0", "without a mimeType"],
+        ),
+        (
+            "camera-without-perspective.gltf",
+            |v| {
+                let cam = v["cameras"][0].as_object_mut().unwrap();
+                cam.remove("perspective");
+                cam.insert("orthographic".into(), json!({ "xmag": 1, "ymag": 1, "zfar": 10, "znear": 0.1 }));
+            },
+            &["camera 0", "type perspective", "no 'perspective'"],
+        ),
+    ];
+    for (name, edit, words) in edits {
+        let mut v = cornell_json();
+        edit(&mut v);
+        expect_error(&write_json(name, &v), words);
+    }
+}

@@ -601,11 +601,35 @@ fn import(
     Ok(b.build())
 }
 
-/// What the gltf crate's own validation reads before checking it (found by fuzzing): its
-/// POSITION hook indexes the accessors with the primitive's POSITION index unchecked
-/// (gltf-json 1.4.1, mesh.rs:151), so an index past the end panics instead of being reported.
+/// What the gltf crate (1.4.1) assumes without checking, found by fuzzing: each would panic
+/// instead of being reported. Its validation's POSITION hook indexes the accessors with the
+/// primitive's POSITION index unchecked (gltf-json, mesh.rs:151); `Image::source` unwraps the
+/// uri of an image without a bufferView, and the mimeType of one with (image.rs:125-128);
+/// `Camera::projection` unwraps the object its type names (camera.rs:82-86).
 fn check_before_validation(json: &gltf::json::Root) -> Result<(), String> {
+    use gltf::json::camera::Type;
     use gltf::json::{mesh::Semantic, validation::Checked};
+    for (i, img) in json.images.iter().enumerate() {
+        match (&img.buffer_view, &img.uri, &img.mime_type) {
+            (Some(_), _, None) => {
+                return Err(format!(
+                    "image {i} is in a bufferView without a mimeType (glTF requires one)"
+                ))
+            }
+            (None, None, _) => return Err(format!("image {i} has neither a uri nor a bufferView")),
+            _ => {}
+        }
+    }
+    for (i, cam) in json.cameras.iter().enumerate() {
+        let missing = match cam.type_ {
+            Checked::Valid(Type::Perspective) if cam.perspective.is_none() => "perspective",
+            Checked::Valid(Type::Orthographic) if cam.orthographic.is_none() => "orthographic",
+            _ => continue,
+        };
+        return Err(format!(
+            "camera {i} is of type {missing} but has no '{missing}' member"
+        ));
+    }
     for (m, mesh) in json.meshes.iter().enumerate() {
         for (p, prim) in mesh.primitives.iter().enumerate() {
             if let Some(i) = prim.attributes.get(&Checked::Valid(Semantic::Positions)) {
