@@ -624,3 +624,27 @@ fn members_the_gltf_crate_assumes() {
         expect_error(&write_json(name, &v), words);
     }
 }
+
+/// A sparse accessor without a buffer view is zeros that no buffer bounds: 3000 zero vertices
+/// (1000 zero-area triangles) in place of the floor's are counted and dropped, not kept: a
+/// 10 KB file of 2^24 such vertices used to keep 5.6 M triangles (879 MB).
+#[test]
+fn degenerate_geometry_is_not_kept() {
+    let mut v = cornell_json();
+    let acc = v["accessors"].as_array().unwrap().len();
+    v["accessors"].as_array_mut().unwrap().push(json!({
+        "componentType": 5126, "count": 3000, "type": "VEC3",
+        "min": [0.0, 0.0, 0.0], "max": [0.0, 0.0, 0.0],
+        "sparse": { "count": 1, "indices": { "bufferView": 0, "componentType": 5125 }, "values": { "bufferView": 0 } }
+    }));
+    let prim = &mut v["meshes"][0]["primitives"][0];
+    prim["attributes"] = json!({ "POSITION": acc });
+    prim.as_object_mut().unwrap().remove("indices");
+    let s = load(&write_json("zeros.gltf", &v)).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(s.triangles.len(), 34, "the Cornell box less its floor");
+    assert!(
+        s.notes.iter().any(|n| n.contains("1000 degenerate")),
+        "{:?}",
+        s.notes
+    );
+}

@@ -470,6 +470,7 @@ fn import(
     let mut camera = None;
     let mut cameras_seen = 0;
     let mut camera_names: Vec<String> = Vec::new();
+    let mut degenerate = 0;
     while let Some((node, parent, depth)) = stack.pop() {
         if std::mem::replace(&mut visited[node.index()], true) {
             return Err(format!(
@@ -491,7 +492,7 @@ fn import(
         }
         if let Some(mesh) = node.mesh() {
             for prim in mesh.primitives() {
-                add_primitive(
+                degenerate += add_primitive(
                     &mut b,
                     &buffers,
                     &prim,
@@ -591,7 +592,6 @@ fn import(
         ));
     }
     b.camera = camera;
-    let degenerate = b.triangles.iter().filter(|t| !(t.area() > 0.0)).count();
     if degenerate > 0 {
         b.notes.push(format!(
             "{degenerate} degenerate (zero-area) triangle(s) skipped"
@@ -858,7 +858,6 @@ fn check_accessor(a: &gltf::Accessor, what: &str, limits: &LoadLimits) -> Result
     Ok(())
 }
 
-#[allow(clippy::too_many_arguments)]
 /// The component types and element types glTF 2.0 allows (§3.7.2.1, §3.7.2.2) for what the
 /// loader reads. The gltf crate's readers assume them: any other reaches its `unreachable!()`
 /// (found by fuzzing: float indices) or reads elements of the wrong size.
@@ -900,6 +899,8 @@ fn check_index_type(a: &gltf::Accessor) -> Result<(), String> {
     Ok(())
 }
 
+/// Adds a primitive's triangles under `world`; returns how many zero-area ones it left out.
+#[allow(clippy::too_many_arguments)]
 fn add_primitive(
     b: &mut SceneBuilder,
     buffers: &[gltf::buffer::Data],
@@ -909,7 +910,7 @@ fn add_primitive(
     tex_coord_of_material: &[u32],
     ignored: &mut BTreeSet<String>,
     limits: &LoadLimits,
-) -> Result<(), String> {
+) -> Result<usize, String> {
     let mode = prim.mode();
     if !matches!(
         mode,
@@ -1031,6 +1032,7 @@ fn add_primitive(
             .collect(),
     };
     let normal_matrix = Mat3::from_mat4(world).inverse().transpose();
+    let mut degenerate = 0;
     // A mirroring transform turns counter-clockwise into clockwise: swap to keep the front face.
     let flip = Mat3::from_mat4(world).determinant() < 0.0;
     for [i0, i1, i2] in triangles {
@@ -1042,7 +1044,15 @@ fn add_primitive(
         if !p.iter().all(|v| v.is_finite()) {
             return Err("a vertex position is not finite".into());
         }
-        let face = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
+        let cross = (p[1] - p[0]).cross(p[2] - p[0]);
+        // Zero-area triangles are never hit (the BVH leaves them out): not keeping them keeps
+        // a file of degenerate geometry (a sparse accessor of zeros) from filling memory.
+        let area = 0.5 * cross.length();
+        if !(area > 0.0 && area.is_finite()) {
+            degenerate += 1;
+            continue;
+        }
+        let face = cross.normalize_or_zero();
         let n = match &normals {
             Some(ns) => idx.map(|i| (normal_matrix * ns[i]).normalize_or(face)),
             None => [face; 3],
@@ -1069,7 +1079,7 @@ fn add_primitive(
         }
         b.triangles.push(Triangle { p, n, uv, material });
     }
-    Ok(())
+    Ok(degenerate)
 }
 
 /// A triangle's tangent frame from its texture coordinates (Lengyel, "Computing Tangent Space
