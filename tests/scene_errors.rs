@@ -264,7 +264,15 @@ fn absurd_accessor_counts() {
     }));
     v["meshes"][0]["primitives"][0]["attributes"]["POSITION"] = json!(acc);
     let p = write_json("huge.gltf", &v);
-    expect_error(&p, &["accessor", "10000000000 elements", "16777216", "--max-accessor-count"]);
+    expect_error(
+        &p,
+        &[
+            "accessor",
+            "10000000000 elements",
+            "16777216",
+            "--max-accessor-count",
+        ],
+    );
     let mut v = cornell_json();
     v["accessors"][0]["count"] = json!(0);
     let p = write_json("empty.gltf", &v);
@@ -447,7 +455,12 @@ fn png_bomb_is_refused_from_its_header() {
     let p = write_json("png-bomb.gltf", &with_textures(&[bomb], &[0]));
     expect_error(
         &p,
-        &["image 0", "65535 × 65535", "16384 × 16384", "--max-image-size"],
+        &[
+            "image 0",
+            "65535 × 65535",
+            "16384 × 16384",
+            "--max-image-size",
+        ],
     );
 }
 
@@ -463,7 +476,12 @@ fn texel_budget_counts_each_texture() {
     expect_error_with(
         &p,
         &two,
-        &["image 0 (texture 2)", "64 × 64", "8192", "--max-image-pixels"],
+        &[
+            "image 0 (texture 2)",
+            "64 × 64",
+            "8192",
+            "--max-image-pixels",
+        ],
     );
     let three = limited(|l| l.max_image_pixels = 3 * 64 * 64);
     assert_eq!(load_with(&p, &three).unwrap().textures.len(), 3);
@@ -491,7 +509,11 @@ fn huge_buffer_byte_length() {
     let p = write_json("petabyte.gltf", &v);
     expect_error(
         &p,
-        &["buffer 0 (byteLength)", "1125899906842624", "--max-buffer-bytes"],
+        &[
+            "buffer 0 (byteLength)",
+            "1125899906842624",
+            "--max-buffer-bytes",
+        ],
     );
 }
 
@@ -500,7 +522,11 @@ fn huge_buffer_byte_length() {
 #[test]
 fn node_and_triangle_limits() {
     let p = Path::new("assets/cornell-box.gltf");
-    expect_error_with(p, &limited(|l| l.max_nodes = 8), &["9 nodes", "--max-nodes"]);
+    expect_error_with(
+        p,
+        &limited(|l| l.max_nodes = 8),
+        &["9 nodes", "--max-nodes"],
+    );
     expect_error_with(
         p,
         &limited(|l| l.max_triangles = 35),
@@ -521,10 +547,23 @@ fn node_and_triangle_limits() {
             .unwrap()
             .push(json!({ "children": [first + i + 1] }));
     }
-    v["nodes"].as_array_mut().unwrap().push(json!({ "mesh": 0 }));
-    v["scenes"][0]["nodes"].as_array_mut().unwrap().push(json!(first));
+    v["nodes"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({ "mesh": 0 }));
+    v["scenes"][0]["nodes"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!(first));
     let p = write_json("deep.gltf", &v);
-    expect_error(&p, &["1025 levels deep", "over the limit of 1024", "--max-node-depth"]);
+    expect_error(
+        &p,
+        &[
+            "1025 levels deep",
+            "over the limit of 1024",
+            "--max-node-depth",
+        ],
+    );
 }
 
 /// One mesh instanced by many nodes multiplies its triangles: the count is checked per
@@ -534,7 +573,10 @@ fn instanced_triangles_count_per_instance() {
     let mut v = cornell_json();
     let first = v["nodes"].as_array().unwrap().len();
     for i in 0..1000 {
-        v["nodes"].as_array_mut().unwrap().push(json!({ "mesh": 0 }));
+        v["nodes"]
+            .as_array_mut()
+            .unwrap()
+            .push(json!({ "mesh": 0 }));
         v["scenes"][0]["nodes"]
             .as_array_mut()
             .unwrap()
@@ -559,9 +601,16 @@ fn limit_flags_override_the_defaults() {
     let refused = info("35");
     let stderr = String::from_utf8_lossy(&refused.stderr);
     assert!(!refused.status.success());
-    assert!(stderr.contains("cornell-box.gltf") && stderr.contains("--max-triangles"), "{stderr}");
+    assert!(
+        stderr.contains("cornell-box.gltf") && stderr.contains("--max-triangles"),
+        "{stderr}"
+    );
     let ok = info("36");
-    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
 }
 
 /// Found by fuzzing (gltf_bytes): a POSITION accessor index past the end made the gltf
@@ -571,7 +620,15 @@ fn position_accessor_out_of_range() {
     let mut v = cornell_json();
     v["meshes"][0]["primitives"][0]["attributes"]["POSITION"] = json!(999);
     let p = write_json("position-999.gltf", &v);
-    expect_error(&p, &["mesh 0 primitive 0", "POSITION", "accessor 999", "does not exist"]);
+    expect_error(
+        &p,
+        &[
+            "mesh 0 primitive 0",
+            "POSITION",
+            "accessor 999",
+            "does not exist",
+        ],
+    );
 }
 
 /// Found by fuzzing (gltf_json): indices of floats reached an `unreachable!()` in the gltf
@@ -592,12 +649,15 @@ fn accessor_types_outside_the_spec() {
     expect_error(&p, &["(Positions)", "Vec3 of U8", "VEC3 of floats"]);
 }
 
+/// A file's name, the edit of the Cornell box it holds, and the words its error must contain.
+type Edit = (&'static str, fn(&mut Value), &'static [&'static str]);
+
 /// Found by fuzzing (gltf_json): members the gltf crate unwraps without checking. An image
 /// with neither uri nor bufferView, one in a bufferView without a mimeType, and a camera
 /// whose type names a member it lacks each panicked inside the crate.
 #[test]
 fn members_the_gltf_crate_assumes() {
-    let edits: [(&str, fn(&mut Value), &[&str]); 3] = [
+    let edits: [Edit; 3] = [
         (
             "image-without-source.gltf",
             |v| v["images"] = json!([{ "name": "nothing" }]),
@@ -613,7 +673,10 @@ fn members_the_gltf_crate_assumes() {
             |v| {
                 let cam = v["cameras"][0].as_object_mut().unwrap();
                 cam.remove("perspective");
-                cam.insert("orthographic".into(), json!({ "xmag": 1, "ymag": 1, "zfar": 10, "znear": 0.1 }));
+                cam.insert(
+                    "orthographic".into(),
+                    json!({ "xmag": 1, "ymag": 1, "zfar": 10, "znear": 0.1 }),
+                );
             },
             &["camera 0", "type perspective", "no 'perspective'"],
         ),

@@ -121,9 +121,8 @@ pub fn converge(a: &ConvergeArgs) -> Result<(), String> {
         shared.push(("max_depth".into(), d.to_string()));
     }
     check_shared_params(&specs, &shared)?;
-    let scene = Arc::new(
-        builtin::open_with(&a.scene, &a.limits.options(None)).map_err(|e| e.to_string())?,
-    );
+    let scene =
+        Arc::new(builtin::open_with(&a.scene, &a.limits.options(None)).map_err(|e| e.to_string())?);
     let base = a.image.settings("mis", &scene);
     let settings = specs
         .iter()

@@ -68,7 +68,7 @@ pub struct LimitArgs {
     /// Most texels of all the scene's textures together [default: 2^27]
     #[arg(long, value_name = "N")]
     pub max_image_pixels: Option<u64>,
-    /// Most triangles in the scene, instances included [default: 2^25]
+    /// Most triangles in the scene, instances included [default: 2^24]
     #[arg(long, value_name = "N")]
     pub max_triangles: Option<u64>,
     /// Most nodes in the file [default: 2^20]

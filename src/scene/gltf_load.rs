@@ -3,8 +3,8 @@
 //! loader never panics on bad input (a panic inside the gltf crate is caught and reported too).
 
 use super::{
-    AlphaMode, LoadLimits, Material, PunctualLight, SceneBuilder, SceneError, Texture, TextureRef, Triangle,
-    UvTransform, WrapMode,
+    AlphaMode, LoadLimits, Material, PunctualLight, SceneBuilder, SceneError, Texture, TextureRef,
+    Triangle, UvTransform, WrapMode,
 };
 use crate::camera::Camera;
 use crate::scene::Scene;
@@ -48,10 +48,7 @@ pub fn load_with(path: &Path, options: &LoadOptions) -> Result<Scene, SceneError
     let size = std::fs::metadata(path)
         .map_err(|e| fail(format!("cannot read the file: {e}")))?
         .len();
-    options
-        .limits
-        .check_bytes("the file", size)
-        .map_err(fail)?;
+    options.limits.check_bytes("the file", size).map_err(fail)?;
     let bytes = std::fs::read(path).map_err(|e| fail(format!("cannot read the file: {e}")))?;
     let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
     let name = path
@@ -179,7 +176,10 @@ fn import(
         }
     };
     for b in document.buffers() {
-        limits.check_bytes(&format!("buffer {} (byteLength)", b.index()), b.length() as u64)?;
+        limits.check_bytes(
+            &format!("buffer {} (byteLength)", b.index()),
+            b.length() as u64,
+        )?;
         if let gltf::buffer::Source::Uri(uri) = b.source() {
             external(uri, &format!("buffer {}", b.index()))?;
         }

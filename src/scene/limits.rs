@@ -23,8 +23,9 @@ pub struct LoadLimits {
     /// image. A texel takes 16 bytes once decoded. `--max-image-pixels`.
     pub max_image_pixels: u64,
     /// Triangles of the whole scene, counted from each primitive's accessor counts before its
-    /// indices are read (a mesh instanced by many nodes counts once per node). A triangle
-    /// takes about 100 bytes plus its share of the BVH. `--max-triangles`.
+    /// indices are read (a mesh instanced by many nodes counts once per node). Loading takes
+    /// about 450 bytes a triangle at its peak (measured: 1 M triangles, 463 MB), so the
+    /// default allows about 7 GB. `--max-triangles`.
     pub max_triangles: u64,
     /// Nodes in the file. `--max-nodes`.
     pub max_nodes: u64,
@@ -39,7 +40,7 @@ impl Default for LoadLimits {
             max_accessor_count: 1 << 24,
             max_image_size: 16384,
             max_image_pixels: 1 << 27,
-            max_triangles: 1 << 25,
+            max_triangles: 1 << 24,
             max_nodes: 1 << 20,
             max_node_depth: 1024,
         }
