@@ -106,6 +106,19 @@ fn truncated_glb() {
     expect_error(&p, &["glb"]);
 }
 
+/// Found by fuzzing (gltf_bytes): a GLB header stating a length under its own 12 bytes made
+/// the gltf crate subtract past zero.
+#[test]
+fn glb_length_under_its_header() {
+    let p = scratch("short-length.glb");
+    let mut glb = b"glTF".to_vec();
+    glb.extend(2u32.to_le_bytes());
+    glb.extend(0u32.to_le_bytes());
+    glb.extend([0; 9]);
+    std::fs::write(&p, &glb).unwrap();
+    expect_error(&p, &["glb", "length of 0 bytes"]);
+}
+
 #[test]
 fn missing_external_buffer() {
     let mut v = cornell_json();

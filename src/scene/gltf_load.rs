@@ -143,6 +143,7 @@ fn import(
     options: &LoadOptions,
 ) -> Result<Scene, String> {
     let limits = &options.limits;
+    check_glb_header(bytes)?;
     let gltf::Gltf { document, blob } =
         gltf::Gltf::from_slice_without_validation(bytes).map_err(describe)?;
     let json = document.into_json();
@@ -599,6 +600,25 @@ fn import(
     }
     b.ignored = ignored.into_iter().collect();
     Ok(b.build())
+}
+
+/// A GLB's header (magic, version, length) is 12 bytes; the gltf crate (1.4.1, binary.rs:252)
+/// subtracts 12 from the length it states without checking it (found by fuzzing: a stated
+/// length under 12 overflows).
+fn check_glb_header(bytes: &[u8]) -> Result<(), String> {
+    if !bytes.starts_with(b"glTF") {
+        return Ok(());
+    }
+    let stated = bytes
+        .get(8..12)
+        .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .ok_or("not a valid binary glTF (.glb): shorter than its 12-byte header")?;
+    if stated < 12 {
+        return Err(format!(
+            "not a valid binary glTF (.glb): its header states a length of {stated} bytes, less than the header's 12"
+        ));
+    }
+    Ok(())
 }
 
 /// What the gltf crate (1.4.1) assumes without checking, found by fuzzing: each would panic
