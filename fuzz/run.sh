@@ -36,8 +36,9 @@ esac
 
 # Built as the shipped binary is (release, no debug assertions) with AddressSanitizer and with
 # overflow checks: obvhs validates every BVH it builds when debug assertions are on, and its
-# assertion on the tree's depth fires on a scene of many coincident instances (see the README,
-# "Bad input"), which would stop every run at the same place.
+# assertion on the tree's depth fired on a scene of many coincident instances (see the README,
+# "Bad input"; exact copies are now built once, nearly coincident ones can still deepen it),
+# which would stop every run at the same place.
 export RUSTFLAGS="${RUSTFLAGS:-} -Coverflow-checks=on"
 cargo +nightly fuzz build -O "$target"
 # RSS: the fuzzing limits admit about 100 MiB of scene; 2 GiB leaves room for the fuzzer and

@@ -724,3 +724,26 @@ fn degenerate_geometry_is_not_kept() {
         s.notes
     );
 }
+
+/// A mesh instanced 4 000 times at one place (found by fuzzing: obvhs's build is quadratic in
+/// coincident triangles, and the 150 KB file took 3.3 s to open) loads with every instance's
+/// triangles in the scene and each exact copy in the BVH once.
+#[test]
+fn coincident_instances_are_built_once() {
+    let mut v = cornell_json();
+    let nodes = v["nodes"].as_array().unwrap().len();
+    let mesh = v["nodes"][0]["mesh"].clone();
+    for i in 0..4000 {
+        v["nodes"]
+            .as_array_mut()
+            .unwrap()
+            .push(json!({ "mesh": mesh, "name": format!("copy {i}") }));
+    }
+    v["scenes"][0]["nodes"] = json!((0..nodes + 4000).collect::<Vec<_>>());
+    let s = load(&write_json("coincident.gltf", &v)).unwrap_or_else(|e| panic!("{e}"));
+    let one = load(&write_json("once.gltf", &cornell_json())).unwrap();
+    let copies = s.triangles.len() - one.triangles.len();
+    assert_eq!(copies % 4000, 0, "{copies} extra triangles");
+    assert!(copies > 0);
+    assert_eq!(s.accel.triangle_count(), one.accel.triangle_count());
+}

@@ -55,13 +55,20 @@ pub struct Accel {
 }
 
 impl Accel {
-    /// Builds over every triangle with a non-zero, finite area (degenerate ones cannot be hit).
+    /// Builds over every triangle with a non-zero, finite area (degenerate ones cannot be hit),
+    /// each exact copy of a triangle (the same vertices and material, as a mesh instanced
+    /// twice at one place gives) counted once: the first. Copies are hit at the same distance
+    /// anyway, the tie going to whichever the traversal meets first; and obvhs's build is
+    /// quadratic in coincident triangles (4 000 instances of a ten-triangle mesh in one place,
+    /// a 150 KB file, took 3.3 s to open), which a hostile file must not be able to ask for.
     pub fn build(triangles: &[Triangle]) -> Self {
         let mut ids: Vec<u32> = Vec::with_capacity(triangles.len());
         let mut build_tris = Vec::with_capacity(triangles.len());
+        let mut seen = std::collections::HashSet::with_capacity(triangles.len());
         for (i, t) in triangles.iter().enumerate() {
             let a = t.area();
-            if a > 0.0 && a.is_finite() && t.p.iter().all(|p| p.is_finite()) {
+            let key = (t.p.map(|p| p.to_array().map(f32::to_bits)), t.material);
+            if a > 0.0 && a.is_finite() && t.p.iter().all(|p| p.is_finite()) && seen.insert(key) {
                 ids.push(i as u32);
                 build_tris.push(obvhs::triangle::Triangle {
                     v0: t.p[0].into(),
@@ -105,7 +112,7 @@ impl Accel {
         }
     }
 
-    /// Triangles in the tree (the scene's, less the degenerate ones).
+    /// Triangles in the tree (the scene's, less the degenerate ones and exact copies).
     pub fn triangle_count(&self) -> usize {
         self.triangles
     }
@@ -532,6 +539,30 @@ mod tests {
                 "{d:?}"
             );
         }
+    }
+
+    /// Exact copies (a mesh instanced many times at one place) are built once; a copy with
+    /// another material, or moved by an ulp, is kept.
+    #[test]
+    fn exact_copies_are_built_once() {
+        let t = tri([Vec3::ZERO, Vec3::X, Vec3::Y]);
+        let mut other_material = t;
+        other_material.material = 1;
+        let mut moved = t;
+        moved.p[2].y = 1.0f32.next_up();
+        let mut tris = vec![t; 4000];
+        tris.extend([other_material, moved]);
+        let accel = Accel::build(&tris);
+        assert_eq!(accel.triangle_count(), 3);
+        let h = accel
+            .intersect(
+                Vec3::new(0.2, 0.2, 1.0),
+                -Vec3::Z,
+                f32::INFINITY,
+                NO_TRIANGLE,
+            )
+            .unwrap();
+        assert!(h.triangle == 0 || h.triangle >= 4000, "{}", h.triangle);
     }
 
     #[test]
