@@ -468,19 +468,40 @@ def glossy_corner():
     return g
 
 
+def glass_ball():
+    g = Gltf("glass-ball",
+             "A smooth glass ball of 20 480 flat triangles on an open floor before a wall, with a "
+             "box beside it, under one point light: a scene of real mesh density, where traversal "
+             "costs more than shading (issue 12's own scene).")
+    g.mesh("floor", quad(v3(0, 0, 0), v3(0, 0, 3.0), v3(3.0, 0, 0)), lambert("floor", (0.6, 0.6, 0.6)))
+    g.mesh("wall", quad(v3(0, 1.5, -1.5), v3(3.0, 0, 0), v3(0, 1.5, 0)), lambert("wall", (0.7, 0.7, 0.7)))
+    cube = box(v3(-0.3, 0, -0.3), v3(0.3, 0.6, 0.3))
+    g.mesh("box", transform(cube, rot_y(25), t=v3(-0.8, 0, -0.4)), lambert("box", (0.7, 0.35, 0.25)))
+    # 1 mm above the floor, as lamp-caustic's sphere: no triangle of the ball touches the floor's
+    g.mesh("glass_ball", icosphere(v3(0.3, 0.501, 0.0), 0.5, 5), glass("glass"))
+    g.point_light("lamp", v3(0.8, 2.2, 1.2), (1.0, 1.0, 1.0), 8.0)
+    g.set_camera(v3(0, 1.0, 3.2), v3(0, 0.45, 0), 40.0)
+    return g
+
+
 SCENES = {"veach-mis": veach_mis, "door": door, "lamp-caustic": lamp_caustic,
           "glossy-corner": glossy_corner}
+# Written only when named: 2 MB of glTF that the traversal benchmark writes to a temporary
+# folder itself (`bidirlab bench --embree`), so it stays out of assets/.
+ON_DEMAND = {"glass-ball": glass_ball}
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("names", nargs="*", help=f"scenes to write (default all: {', '.join(SCENES)})")
+    ap.add_argument("names", nargs="*", help=f"scenes to write (default all: {', '.join(SCENES)}; "
+                    f"on demand only: {', '.join(ON_DEMAND)})")
     ap.add_argument("-o", "--out", default=os.path.join(REPO, "assets"), help="output folder")
     args = ap.parse_args()
+    known = {**SCENES, **ON_DEMAND}
     for name in args.names or SCENES:
-        if name not in SCENES:
-            sys.exit(f"unknown scene {name!r}; known: {', '.join(SCENES)}")
-        g = SCENES[name]()
+        if name not in known:
+            sys.exit(f"unknown scene {name!r}; known: {', '.join(known)}")
+        g = known[name]()
         os.makedirs(args.out, exist_ok=True)
         path = os.path.join(args.out, f"{name}.gltf")
         with open(path, "w", newline="\n") as f:
