@@ -5,6 +5,7 @@
 //! Timings are medians of repeated runs; everything runs in one process so ratios compare
 //! like with like.
 
+use crate::accel::{Hit, NO_TRIANGLE};
 use crate::camera::Camera;
 use crate::math::square_to_uniform_sphere;
 use crate::render::{record_rays, PassContext};
@@ -83,6 +84,30 @@ pub fn random_rays(scene: &Scene, count: usize, seed: u64) -> Vec<LoggedRay> {
         .collect()
 }
 
+/// Answers every query in `rays` on the calling thread; returns how many hit (so the work
+/// cannot be optimised away).
+fn trace_all(scene: &Scene, rays: &[LoggedRay]) -> usize {
+    rays.iter().filter(|r| answer(scene, r).is_some()).count()
+}
+
+/// One logged query through the BVH alone: the closest hit, or for a shadow ray any blocker
+/// (reported at t = 0, triangle [`NO_TRIANGLE`]).
+fn answer(scene: &Scene, r: &LoggedRay) -> Option<Hit> {
+    if r.shadow {
+        let blocked = scene
+            .accel
+            .occluded(r.origin, r.dir, r.t_max, r.skip[0], r.skip[1]);
+        blocked.then_some(Hit {
+            t: 0.0,
+            triangle: NO_TRIANGLE,
+            b1: 0.0,
+            b2: 0.0,
+        })
+    } else {
+        scene.accel.intersect(r.origin, r.dir, r.t_max, r.skip[0])
+    }
+}
+
 /// Traces `rays` on `threads` threads (1 = the calling thread): returns rays per second and
 /// a count of hits (so the work cannot be optimised away). The thread pool is built before the
 /// clock starts.
@@ -91,23 +116,6 @@ pub fn trace_rate(
     rays: &[LoggedRay],
     threads: usize,
 ) -> Result<(f64, usize), String> {
-    let run = |chunk: &[LoggedRay]| -> usize {
-        chunk
-            .iter()
-            .filter(|r| {
-                if r.shadow {
-                    scene
-                        .accel
-                        .occluded(r.origin, r.dir, r.t_max, r.skip[0], r.skip[1])
-                } else {
-                    scene
-                        .accel
-                        .intersect(r.origin, r.dir, r.t_max, r.skip[0])
-                        .is_some()
-                }
-            })
-            .count()
-    };
     let pool = if threads > 1 {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -119,10 +127,112 @@ pub fn trace_rate(
     };
     let t = Instant::now();
     let hits = match &pool {
-        None => run(rays),
-        Some(pool) => pool.install(|| rays.par_chunks(4096).map(run).sum()),
+        None => trace_all(scene, rays),
+        Some(pool) => pool.install(|| rays.par_chunks(4096).map(|c| trace_all(scene, c)).sum()),
     };
     Ok((rays.len() as f64 / t.elapsed().as_secs_f64(), hits))
+}
+
+/// CPU time the calling thread has run, in seconds (the first field of Linux's
+/// /proc/thread-self/schedstat, in nanoseconds); None where there is no such file. On a shared
+/// machine this is what a single-threaded timing should divide by: wall time also counts the
+/// time other processes held the core.
+pub fn thread_cpu_seconds() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let ns: f64 = text.split_whitespace().next()?.parse().ok()?;
+    Some(ns * 1e-9)
+}
+
+/// Single-threaded rays/s of `rays` through the BVH, per wall second and per CPU second of
+/// this thread (None without /proc), and the number that hit.
+pub fn trace_timed(scene: &Scene, rays: &[LoggedRay]) -> (f64, Option<f64>, usize) {
+    let c0 = thread_cpu_seconds();
+    let t = Instant::now();
+    let hits = trace_all(scene, rays);
+    let wall = t.elapsed().as_secs_f64();
+    let cpu = c0.zip(thread_cpu_seconds()).map(|(a, b)| b - a);
+    let n = rays.len() as f64;
+    (n / wall, cpu.map(|c| n / c.max(1e-9)), hits)
+}
+
+/// Writes a little-endian .npy file (format 1.0) of `shape` with numpy dtype `descr`
+/// (`<f4`, `<u4`) from `data`'s raw bytes, for the Python side of a benchmark.
+pub fn write_npy(
+    path: &std::path::Path,
+    descr: &str,
+    shape: &[usize],
+    data: &[u8],
+) -> std::io::Result<()> {
+    let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
+    let dims = if dims.len() == 1 {
+        format!("{},", dims[0])
+    } else {
+        dims.join(", ")
+    };
+    let mut header = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': ({dims}), }}");
+    // magic (6) + version (2) + header length (2) + header, padded to 64 bytes, ending in '\n'
+    while (10 + header.len() + 1) % 64 != 0 {
+        header.push(' ');
+    }
+    header.push('\n');
+    let mut out = Vec::with_capacity(10 + header.len() + data.len());
+    out.extend_from_slice(b"\x93NUMPY\x01\x00");
+    out.extend_from_slice(&(header.len() as u16).to_le_bytes());
+    out.extend_from_slice(header.as_bytes());
+    out.extend_from_slice(data);
+    std::fs::write(path, out)
+}
+
+fn f32_bytes(v: impl IntoIterator<Item = f32>) -> Vec<u8> {
+    v.into_iter().flat_map(f32::to_le_bytes).collect()
+}
+
+fn u32_bytes(v: impl IntoIterator<Item = u32>) -> Vec<u8> {
+    v.into_iter().flat_map(u32::to_le_bytes).collect()
+}
+
+/// Writes the scene's triangles, `rays` and our answers to them into `dir` as the .npy files
+/// that bench/mitsuba/traversal_bench.py reads (its docstring lists them): the same
+/// triangles and rays for Embree, and what to compare its hits with.
+pub fn export_traversal(
+    dir: &std::path::Path,
+    scene: &Scene,
+    rays: &[LoggedRay],
+) -> std::io::Result<()> {
+    std::fs::create_dir_all(dir)?;
+    let n = rays.len();
+    let tris = scene
+        .triangles
+        .iter()
+        .flat_map(|t| t.p)
+        .flat_map(|p| p.to_array());
+    write_npy(
+        &dir.join("triangles.npy"),
+        "<f4",
+        &[scene.triangles.len(), 3, 3],
+        &f32_bytes(tris),
+    )?;
+    let columns = rays.iter().flat_map(|r| {
+        let kind = if r.shadow { 1.0 } else { 0.0 };
+        [r.origin.to_array(), r.dir.to_array()]
+            .concat()
+            .into_iter()
+            .chain([r.t_max, kind])
+    });
+    write_npy(&dir.join("rays.npy"), "<f4", &[n, 8], &f32_bytes(columns))?;
+    write_npy(
+        &dir.join("skip.npy"),
+        "<u4",
+        &[n, 2],
+        &u32_bytes(rays.iter().flat_map(|r| r.skip)),
+    )?;
+    let answers: Vec<Option<Hit>> = rays.iter().map(|r| answer(scene, r)).collect();
+    let t = answers.iter().map(|h| h.map_or(f32::INFINITY, |h| h.t));
+    write_npy(&dir.join("ours_t.npy"), "<f4", &[n], &f32_bytes(t))?;
+    let tri = answers
+        .iter()
+        .map(|h| h.map_or(NO_TRIANGLE, |h| h.triangle));
+    write_npy(&dir.join("ours_tri.npy"), "<u4", &[n], &u32_bytes(tri))
 }
 
 pub fn median(mut v: Vec<f64>) -> f64 {
@@ -183,18 +293,8 @@ pub fn measure_integrator(
         }
     }
     // Replay: four passes of 64×64 (the camera phase on this thread), with the rays recorded.
-    let (integ, values) = crate::integrators::create(integrator, params)?;
-    let kind = SamplerKind::parse(values.get("sampler")).unwrap_or(SamplerKind::Sobol);
-    let (w, h) = (64u32, 64u32);
-    let ctx = PassContext {
-        scene,
-        integrator: integ.as_ref(),
-        camera: scene.camera,
-        sampler: kind,
-        seed: 99,
-    };
     let t = Instant::now();
-    let (log, samples) = record_rays(&ctx, w, h, 4);
+    let (log, samples) = integrator_rays(scene, integrator, params, 64, 4)?;
     let render_time = t.elapsed().as_secs_f64();
     let (rate, _) = trace_rate(scene, &log, 1)?;
     let trace_time = log.len() as f64 / rate;
@@ -220,6 +320,27 @@ pub fn measure_integrator(
         build_share: median(shares[1].clone()),
         splat_share: median(shares[2].clone()),
     })
+}
+
+/// The rays `integrator` traces in `passes` passes of a `size`² image (the camera phase on this
+/// thread, the light phase's rays included), and the camera samples taken.
+pub fn integrator_rays(
+    scene: &Arc<Scene>,
+    integrator: &str,
+    params: &[(String, String)],
+    size: u32,
+    passes: u64,
+) -> Result<(Vec<LoggedRay>, u64), String> {
+    let (integ, values) = crate::integrators::create(integrator, params)?;
+    let kind = SamplerKind::parse(values.get("sampler")).unwrap_or(SamplerKind::Sobol);
+    let ctx = PassContext {
+        scene,
+        integrator: integ.as_ref(),
+        camera: scene.camera,
+        sampler: kind,
+        seed: 99,
+    };
+    Ok(record_rays(&ctx, size, size, passes))
 }
 
 /// What a process run by the benchmark printed, how long it took and the most memory it held.
@@ -298,6 +419,29 @@ mod tests {
             f.rays_per_sample >= 1.0 && f.trace_share > 0.0 && f.trace_share <= 1.0,
             "{f:?}"
         );
+    }
+
+    #[test]
+    fn npy_header_is_padded_to_64_bytes_and_names_the_shape() {
+        let dir = std::env::temp_dir().join(format!("bidirlab-npy-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for (shape, tail) in [(vec![3usize], "(3,)"), (vec![2, 8], "(2, 8)")] {
+            let n: usize = shape.iter().product();
+            let path = dir.join("a.npy");
+            write_npy(&path, "<f4", &shape, &f32_bytes((0..n).map(|i| i as f32))).unwrap();
+            let bytes = std::fs::read(&path).unwrap();
+            let header_len = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
+            let header = std::str::from_utf8(&bytes[10..10 + header_len]).unwrap();
+            assert_eq!((10 + header_len) % 64, 0, "{header:?}");
+            assert!(
+                header.ends_with('\n') && header.contains(tail),
+                "{header:?}"
+            );
+            assert_eq!(bytes.len(), 10 + header_len + 4 * n);
+            let last = &bytes[bytes.len() - 4..];
+            assert_eq!(f32::from_le_bytes(last.try_into().unwrap()), (n - 1) as f32);
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
 
