@@ -16,6 +16,8 @@ pub struct BenchOptions {
     pub repeats: usize,
     pub grid: u32,
     pub mitsuba: bool,
+    /// Only the traversal comparison with Embree (`super::embree`).
+    pub embree: bool,
     pub sampler: Option<String>,
     pub scenes: Vec<String>,
     pub integrators: Vec<String>,
@@ -28,6 +30,9 @@ const SIZE: u32 = 256;
 const MAX_DEPTH: u32 = 8;
 
 pub fn bench(o: &BenchOptions) -> Result<(), String> {
+    if o.embree {
+        return super::embree::embree(o);
+    }
     let threads = if o.threads > 0 {
         o.threads
     } else {

@@ -4,6 +4,7 @@ use clap::{Parser, Subcommand};
 mod bench;
 mod commands;
 mod converge;
+mod embree;
 
 #[derive(Parser)]
 #[command(
@@ -118,6 +119,12 @@ enum Command {
         /// Also time Mitsuba 3 (`path` and `ptracer`) on the same scenes (needs `pip install mitsuba numpy`)
         #[arg(long)]
         mitsuba: bool,
+        /// Instead of the other tables: closest-hit and shadow rays/s of our BVH against Embree's
+        /// (through Mitsuba 3) on the same rays and triangles, and whether they find the same
+        /// hits (needs `pip install mitsuba numpy`; scenes: cornell-box, glass-ball and the
+        /// height field unless --scene names others)
+        #[arg(long)]
+        embree: bool,
         /// Scenes for the integrator table (built-in names or files; repeatable; default cornell-box)
         #[arg(long = "scene", value_name = "SCENE")]
         scenes: Vec<String>,
@@ -260,6 +267,7 @@ pub fn run() -> i32 {
             grid,
             sampler,
             mitsuba,
+            embree,
             scenes,
             integrators,
             smallvcm,
@@ -269,6 +277,7 @@ pub fn run() -> i32 {
             repeats,
             grid,
             mitsuba,
+            embree,
             sampler,
             scenes,
             integrators,

@@ -1,0 +1,285 @@
+//! `bidirlab bench --embree`: our BVH against Embree (inside Mitsuba 3) ray for ray: the rays
+//! `mis` traces on a scene, through both traversals on the same triangles, single-threaded,
+//! with how often the two find the same hits (bench/mitsuba/traversal_bench.py is Mitsuba's
+//! side).
+
+use super::bench::BenchOptions;
+use bidirlab::bench::{export_traversal, height_field, integrator_rays, median, trace_timed};
+use bidirlab::scene::{builtin, Scene};
+use bidirlab::tracer::LoggedRay;
+use serde_json::Value;
+use std::io::{BufRead, BufReader, Write};
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::sync::Arc;
+
+/// The recorded rays: `mis` (the bench's depth, 8 segments) on passes of a square image.
+const RAY_IMAGE: u32 = 128;
+const RAY_PASSES: u64 = 8;
+/// Rays of each kind that scalar_rgb traces one Python call at a time.
+const SCALAR_RAYS: usize = 100_000;
+
+/// The scene for a name: `height-field` (the bench's, --grid), `glass-ball` (written by
+/// bench/scenes/make_scenes.py into `dir`), else a built-in scene or a file.
+fn open_scene(name: &str, grid: u32, dir: &Path) -> Result<Scene, String> {
+    match name {
+        "height-field" => Ok(height_field(grid)),
+        "glass-ball" => {
+            let status = Command::new("python3")
+                .args(["bench/scenes/make_scenes.py", "glass-ball", "-o"])
+                .arg(dir)
+                .stdout(Stdio::null())
+                .status()
+                .map_err(|e| format!("cannot run python3 to write glass-ball: {e}"))?;
+            if !status.success() {
+                return Err("bench/scenes/make_scenes.py glass-ball failed".into());
+            }
+            builtin::open(&dir.join("glass-ball.gltf").to_string_lossy()).map_err(|e| e.to_string())
+        }
+        _ => builtin::open(name).map_err(|e| e.to_string()),
+    }
+}
+
+/// (wall, CPU) rays/s of the closest-hit and the shadow queries, one pair a repeat.
+type Runs = [Vec<(f64, f64)>; 2];
+
+/// Our rates and Mitsuba's for one scene.
+#[derive(Default)]
+struct Rates {
+    ours: Runs,
+    /// Each Mitsuba variant's, by name.
+    theirs: Vec<(String, Runs)>,
+}
+
+fn next_json(lines: &mut impl Iterator<Item = std::io::Result<String>>) -> Result<Value, String> {
+    // Lines that are not JSON (a log message from Mitsuba) are passed over; the last is shown
+    // if no answer follows.
+    let mut other = String::new();
+    for line in lines {
+        let line = line.map_err(|e| format!("reading traversal_bench.py: {e}"))?;
+        match serde_json::from_str::<Value>(&line) {
+            Ok(v) => return Ok(v),
+            Err(_) => other = line,
+        }
+    }
+    Err(format!("traversal_bench.py stopped without an answer (is `pip install mitsuba numpy` done? see bench/mitsuba/README.md); its last line: {other:?}"))
+}
+
+pub fn embree(o: &BenchOptions) -> Result<(), String> {
+    let scenes = if o.scenes.is_empty() {
+        vec![
+            "cornell-box".into(),
+            "glass-ball".into(),
+            "height-field".into(),
+        ]
+    } else {
+        o.scenes.clone()
+    };
+    let dir = std::env::temp_dir().join(format!("bidirlab-embree-{}", std::process::id()));
+    println!(
+        "traversal against Embree (Mitsuba 3, bench/mitsuba/traversal_bench.py): the rays of \
+         `mis` ({RAY_PASSES} passes of {RAY_IMAGE}², max depth 8) on each scene, the same \
+         triangles and rays through both, 1 thread each, median of {} runs alternated; \
+         M rays per CPU-second of the thread (per wall second in brackets); Mitsuba's LLVM \
+         kernels compiled in an untimed run first",
+        o.repeats
+    );
+    let mut agreements = Vec::new();
+    let mut table = Vec::new();
+    for name in &scenes {
+        let scene_dir = dir.join(name.replace('/', "_"));
+        std::fs::create_dir_all(&scene_dir).map_err(|e| format!("{}: {e}", scene_dir.display()))?;
+        let scene = Arc::new(open_scene(name, o.grid, &scene_dir)?);
+        let params = [("max_depth".to_string(), "8".to_string())];
+        let (rays, _) = integrator_rays(&scene, "mis", &params, RAY_IMAGE, RAY_PASSES)?;
+        let (closest, shadow): (Vec<LoggedRay>, Vec<LoggedRay>) =
+            rays.into_iter().partition(|r| !r.shadow);
+        // Mitsuba sees them in the same order: closest-hit rays first, then shadow rays.
+        let ordered: Vec<LoggedRay> = closest.iter().chain(&shadow).copied().collect();
+        export_traversal(&scene_dir, &scene, &ordered)
+            .map_err(|e| format!("{}: {e}", scene_dir.display()))?;
+        let rates = alternate(o, &scene, [&closest, &shadow], &scene_dir)?;
+        table.push((
+            name.clone(),
+            scene.triangles.len(),
+            closest.len(),
+            shadow.len(),
+            rates.0,
+        ));
+        agreements.push((name.clone(), rates.1));
+        let _ = std::fs::remove_dir_all(&scene_dir);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    print_rates(&table);
+    print_agreement(&agreements);
+    Ok(())
+}
+
+/// Times our queries and Mitsuba's in turn, `o.repeats` times each; returns the rates and
+/// Mitsuba's agreement report.
+fn alternate(
+    o: &BenchOptions,
+    scene: &Scene,
+    sets: [&[LoggedRay]; 2],
+    dir: &Path,
+) -> Result<(Rates, Value), String> {
+    let mut child = Command::new("python3")
+        .arg("bench/mitsuba/traversal_bench.py")
+        .arg(dir)
+        .args(["--threads", "1", "--scalar-rays", &SCALAR_RAYS.to_string()])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .map_err(|e| format!("cannot run python3 for the Embree comparison: {e}"))?;
+    let mut stdin = child.stdin.take().ok_or("no pipe to traversal_bench.py")?;
+    let stdout = child
+        .stdout
+        .take()
+        .ok_or("no pipe from traversal_bench.py")?;
+    let mut lines = BufReader::new(stdout).lines();
+    let ready = match next_json(&mut lines) {
+        Ok(v) => v,
+        Err(e) => return Err(format!("{e} ({:?})", child.wait())),
+    };
+    if ready["threads"].as_u64() != Some(1) {
+        return Err(format!("Dr.Jit did not take one thread: {ready}"));
+    }
+    let mut rates = Rates::default();
+    for _ in 0..o.repeats.max(1) {
+        for (k, set) in sets.iter().enumerate() {
+            let (wall, cpu, _) = trace_timed(scene, set);
+            rates.ours[k].push((wall, cpu.unwrap_or(wall)));
+        }
+        writeln!(stdin, "run")
+            .and_then(|_| stdin.flush())
+            .map_err(|e| format!("writing to traversal_bench.py: {e}"))?;
+        let run = next_json(&mut lines)?;
+        for (variant, v) in run.as_object().into_iter().flatten() {
+            let i = match rates.theirs.iter().position(|(n, _)| n == variant) {
+                Some(i) => i,
+                None => {
+                    rates.theirs.push((variant.clone(), Default::default()));
+                    rates.theirs.len() - 1
+                }
+            };
+            for (k, query) in ["closest", "shadow"].iter().enumerate() {
+                let q = &v[query];
+                let pair = (
+                    q["per_s"].as_f64().unwrap_or(0.0),
+                    q["per_cpu_s"].as_f64().unwrap_or(0.0),
+                );
+                rates.theirs[i].1[k].push(pair);
+            }
+        }
+    }
+    drop(stdin);
+    let agreement = next_json(&mut lines)?["agreement"].clone();
+    let status = child.wait().map_err(|e| e.to_string())?;
+    if !status.success() {
+        return Err(format!("traversal_bench.py failed ({status})"));
+    }
+    Ok((rates, agreement))
+}
+
+/// "cpu (wall)" in M rays/s, medians over the repeats.
+fn cell(runs: &[(f64, f64)]) -> String {
+    let wall = median(runs.iter().map(|r| r.0).collect());
+    let cpu = median(runs.iter().map(|r| r.1).collect());
+    format!("{:.2} ({:.2})", cpu * 1e-6, wall * 1e-6)
+}
+
+type Row = (String, usize, usize, usize, Rates);
+
+fn print_rates(table: &[Row]) {
+    println!(
+        "\n  {:<14} {:>9} {:>8} {:>8}   {:>14} {:>14}   {:>14} {:>14}   {:>14} {:>14}",
+        "scene",
+        "triangles",
+        "closest",
+        "shadow",
+        "ours closest",
+        "ours shadow",
+        "llvm closest",
+        "llvm shadow",
+        "scalar closest",
+        "scalar shadow"
+    );
+    for (name, tris, nc, ns, r) in table {
+        let variant = |v: &str| {
+            r.theirs
+                .iter()
+                .find(|(n, _)| n == v)
+                .map(|(_, q)| [cell(&q[0]), cell(&q[1])])
+                .unwrap_or_else(|| ["-".into(), "-".into()])
+        };
+        let (llvm, scalar) = (variant("llvm_ad_rgb"), variant("scalar_rgb"));
+        println!(
+            "  {:<14} {:>9} {:>8} {:>8}   {:>14} {:>14}   {:>14} {:>14}   {:>14} {:>14}",
+            name,
+            tris,
+            nc,
+            ns,
+            cell(&r.ours[0]),
+            cell(&r.ours[1]),
+            llvm[0],
+            llvm[1],
+            scalar[0],
+            scalar[1]
+        );
+    }
+    println!(
+        "  llvm = llvm_ad_rgb: one wavefront of all the rays (Embree's packet queries); scalar = \
+         scalar_rgb: one Python call a ray (Embree's single-ray query with the Python loop and \
+         call around it: a lower bound on Embree's own rate; the closest-hit call also makes a \
+         result object) on the first {SCALAR_RAYS} rays of each kind"
+    );
+}
+
+fn print_agreement(agreements: &[(String, Value)]) {
+    println!(
+        "\n  hits, ours against Embree (llvm): closest rays where hit/miss agree, of those both \
+         hit where t agrees to 1e-4 relative and the triangle is the same; shadow rays where \
+         occluded agrees; disagreements: Embree met the triangle our query skips (self), at an \
+         edge or vertex (barycentric < 1e-4), hit points closer than f32 resolves (precision, \
+         closest only: 1e-6 of the coordinates), other"
+    );
+    println!(
+        "  {:<14} {:>10} {:>10} {:>10} {:>20}   {:>10} {:>16}",
+        "scene", "hit/miss", "t", "triangle", "self/edge/prec/other", "shadow", "self/edge/other"
+    );
+    let pct = |v: &Value| format!("{:.4}%", 100.0 * v.as_f64().unwrap_or(f64::NAN));
+    // Shadow rays have no distance to compare, so no precision class.
+    let split = |v: &Value| {
+        let precision = v
+            .get("disagree_precision")
+            .map_or(String::new(), |p| format!("{p}/"));
+        format!(
+            "{}/{}/{precision}{}",
+            v["disagree_self_hit"], v["disagree_at_edge"], v["disagree_other"]
+        )
+    };
+    for (name, a) in agreements {
+        let (c, s) = (&a["closest"], &a["shadow"]);
+        println!(
+            "  {:<14} {:>10} {:>10} {:>10} {:>20}   {:>10} {:>16}",
+            name,
+            pct(&c["hit_miss_agree"]),
+            pct(&c["t_agree_of_both_hit"]),
+            pct(&c["same_triangle_of_both_hit"]),
+            split(c),
+            pct(&s["agree"]),
+            split(s)
+        );
+        for ex in c["examples"]
+            .as_array()
+            .into_iter()
+            .chain(s["examples"].as_array())
+            .flatten()
+        {
+            println!("    {ex}");
+        }
+        if let Some(m) = a.get("scalar_matches_llvm") {
+            println!("    scalar_rgb against llvm_ad_rgb on the same rays, hit/miss agree: {m}");
+        }
+    }
+}
