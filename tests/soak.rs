@@ -25,12 +25,6 @@ const STALL: Duration = Duration::from_secs(60);
 /// (thousands of restarts would leak far more).
 const RSS_GROWTH_BOUND_MIB: f64 = 48.0;
 
-fn resident_mib() -> Option<f64> {
-    let statm = std::fs::read_to_string("/proc/self/statm").ok()?;
-    let pages: f64 = statm.split_whitespace().nth(1)?.parse().ok()?;
-    Some(pages * 4096.0 / (1024.0 * 1024.0))
-}
-
 /// Settings a person might pick in the viewer: every integrator, a few parameters (some
 /// invalid, which must be refused with the current render kept), limits or none.
 fn random_settings(rng: &mut Pcg32) -> RenderSettings {
@@ -185,7 +179,7 @@ fn soak(duration: Duration) {
             break; // a driver panicked: joined below
         }
         if warm_rss.is_none() && start.elapsed() >= warm_up {
-            warm_rss = resident_mib();
+            warm_rss = common::resident_mib();
         }
     }
     done.store(true, Ordering::SeqCst);
@@ -196,7 +190,7 @@ fn soak(duration: Duration) {
     let mut s = session.write().unwrap();
     s.resume();
     s.stop();
-    let end_rss = resident_mib();
+    let end_rss = common::resident_mib();
     let ops: u64 = seen.iter().sum();
     eprintln!(
         "soak {:.0} s: {ops} operations ({} writer, {} pauser, {} reader); resident {:?} MiB after warm-up, {:?} MiB at the end",
@@ -230,11 +224,7 @@ fn soak_short() {
 #[test]
 #[ignore = "minutes long: cargo test --release -- --ignored soak"]
 fn soak_long() {
-    let seconds = std::env::var("BIDIRLAB_SOAK_SECONDS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(300);
-    soak(Duration::from_secs(seconds));
+    soak(common::soak_duration());
 }
 
 /// A session with no limit, or a paused one, is an error to wait on, not a hang; a timeout

@@ -283,11 +283,7 @@ fn soak_viewer(duration: Duration, min_rounds: usize) {
     let Some(mut h) = harness() else { return };
     wait_for(&mut h, "a first frame", |a| a.frame.is_some());
     let names = bidirlab::integrators::names();
-    let rss = || {
-        let statm = std::fs::read_to_string("/proc/self/statm").ok()?;
-        let pages: f64 = statm.split_whitespace().nth(1)?.parse().ok()?;
-        Some(pages * 4096.0 / (1024.0 * 1024.0))
-    };
+    let rss = common::resident_mib;
     let (mut warm, mut switches) = (None, 0);
     let t0 = Instant::now();
     let mut round = 0;
@@ -354,11 +350,7 @@ fn soak_viewer_short() {
 #[test]
 #[ignore = "minutes long: cargo test --release -- --ignored soak"]
 fn soak_viewer_long() {
-    let seconds = std::env::var("BIDIRLAB_SOAK_SECONDS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(300);
-    soak_viewer(Duration::from_secs(seconds), 4);
+    soak_viewer(common::soak_duration(), 4);
 }
 
 /// An export into a folder that cannot be written says so in the window, naming the file,

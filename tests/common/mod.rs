@@ -399,3 +399,19 @@ pub fn temporaries(dir: &std::path::Path) -> Vec<String> {
         })
         .unwrap_or_default()
 }
+
+/// Resident memory of this process in MiB (Linux: /proc/self/statm), for the soak tests.
+pub fn resident_mib() -> Option<f64> {
+    let statm = std::fs::read_to_string("/proc/self/statm").ok()?;
+    let pages: f64 = statm.split_whitespace().nth(1)?.parse().ok()?;
+    Some(pages * 4096.0 / (1024.0 * 1024.0))
+}
+
+/// How long the `--ignored soak` tests run: `BIDIRLAB_SOAK_SECONDS`, five minutes by default.
+pub fn soak_duration() -> std::time::Duration {
+    let seconds = std::env::var("BIDIRLAB_SOAK_SECONDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(300);
+    std::time::Duration::from_secs(seconds)
+}
