@@ -4,8 +4,9 @@
 # window use headless, and ImageMagick, whose `import` screenshots the window test. The X
 # and Wayland client libraries winit loads at run time are listed too, so a bare machine gets them.
 set -euo pipefail
+# `time` (GNU time, /usr/bin/time) measures the peak memory of hostile files in tests/cli.rs.
 packages=(xvfb xauth mesa-vulkan-drivers libvulkan1 libgl1-mesa-dri imagemagick libwayland-client0
-    libx11-6 libx11-xcb1 libxcursor1 libxi6 libxrandr2 libxkbcommon0 libxkbcommon-x11-0)
+    libx11-6 libx11-xcb1 libxcursor1 libxi6 libxrandr2 libxkbcommon0 libxkbcommon-x11-0 time)
 missing=()
 for p in "${packages[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

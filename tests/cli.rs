@@ -271,3 +271,46 @@ fn failed_writes_keep_the_old_file_and_leave_nothing_behind() {
     );
     assert!(!target.exists() && temporaries(&dir).is_empty(), "{t}");
 }
+
+/// Hostile files that ask for more than a limit allows (a PNG header claiming 65 535² pixels,
+/// a petabyte buffer, an accessor of 10^10 elements, a hierarchy 1025 deep) are refused with
+/// their limit named, and the process's peak resident memory stays within 32 MiB: the limits
+/// are checked before anything is allocated. Measured by `/usr/bin/time -v` (CI installs it;
+/// elsewhere the test says it is missing and checks the errors alone).
+#[test]
+fn hostile_files_fail_within_a_memory_bound() {
+    let seeds = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/seeds/gltf_bytes");
+    let timer = std::path::Path::new("/usr/bin/time");
+    if !timer.exists() {
+        eprintln!("NOTICE: no /usr/bin/time: peak memory of hostile files not measured");
+    }
+    for (file, limit) in [
+        ("png-bomb.gltf", "--max-image-size"),
+        ("petabyte.gltf", "--max-buffer-bytes"),
+        ("huge.gltf", "--max-accessor-count"),
+        ("deep.gltf", "--max-node-depth"),
+    ] {
+        let path = seeds.join(file);
+        let o = if timer.exists() {
+            Command::new(timer)
+                .arg("-v")
+                .arg(env!("CARGO_BIN_EXE_bidirlab"))
+                .args(["info", path.to_str().unwrap()])
+                .output()
+                .unwrap()
+        } else {
+            bidirlab(&["info", path.to_str().unwrap()])
+        };
+        let t = text(&o);
+        assert!(!o.status.success(), "{file}: {t}");
+        assert!(t.contains(file) && t.contains(limit), "{file}: {t}");
+        if let Some(kb) = t.lines().find_map(|l| {
+            l.trim()
+                .strip_prefix("Maximum resident set size (kbytes): ")
+        }) {
+            let mib = kb.trim().parse::<f64>().unwrap() / 1024.0;
+            eprintln!("{file}: peak resident {mib:.1} MiB");
+            assert!(mib < 32.0, "{file}: peak resident {mib:.1} MiB");
+        }
+    }
+}
