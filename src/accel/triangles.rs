@@ -142,9 +142,39 @@ impl TriangleBlock {
         // The paper scales each z by sz before this sum; scaling the sum once is the same
         // distance for two fewer products per lane.
         let t = (u * az + v * bz + w * cz) * (sz * inv_det);
-        // A NaN (a non-finite vertex) fails this comparison too.
-        (t > 0.0).then_some((t, v * inv_det, w * inv_det))
+        // A NaN (a non-finite vertex) fails these comparisons too.
+        if !(t > 0.0) {
+            return None;
+        }
+        let max3 = |a: f32, b: f32, c: f32| a.abs().max(b.abs()).max(c.abs());
+        let bound = t_error_bound(
+            [max3(ax, bx, cx), max3(ay, by, cy), max3(az, bz, cz)],
+            max3(u, v, w),
+            (sz * inv_det).abs(),
+        );
+        (t > bound).then_some((t, v * inv_det, w * inv_det))
     }
+}
+
+/// γₙ = nu / (1 − nu), u = 2⁻²⁴: the relative error bound of n rounded operations (pbrt-v4
+/// §6.8.1).
+const fn gamma(n: f32) -> f32 {
+    n * (f32::EPSILON * 0.5) / (1.0 - n * (f32::EPSILON * 0.5))
+}
+
+/// How far below the computed distance the true one may lie (pbrt-v4 §6.8.4, "Ensuring That
+/// t Is Conservatively Positive"), from the largest sheared |x|, |y| and unscaled |z| of the
+/// vertices, the largest |edge function| and |sz / det|. A hit is taken only beyond it: a
+/// ray starting on a triangle's plane (a camera placed in a wall) computes a distance to that
+/// plane of a few ulps either side of zero, and half of its rays would hit the wall at once.
+/// pbrt's bound with the z scaling moved onto the sum (γ₄ where it has γ₃).
+#[inline(always)]
+fn t_error_bound(max_xyz: [f32; 3], max_e: f32, abs_sz_inv_det: f32) -> f32 {
+    let [x, y, z] = max_xyz;
+    let dx = gamma(5.0) * (x + z);
+    let dy = gamma(5.0) * (y + z);
+    let de = 2.0 * (gamma(2.0) * x * y + dy * x + dx * y);
+    3.0 * z * (2.0 * gamma(4.0) * max_e + de) * abs_sz_inv_det
 }
 
 /// The nearest hit in (0, t_max) among the lanes in `lanes` whose triangle is in neither
@@ -286,13 +316,52 @@ pub mod x86 {
             _mm256_andnot_ps(_mm256_and_ps(negative, positive), nonzero),
             _mm256_and_ps(in_front, in_range),
         );
-        let mask = _mm256_movemask_ps(ok) as u32;
+        let mut mask = _mm256_movemask_ps(ok) as u32;
+        if mask != 0 {
+            // The distance's error bound, only where some lane hits (most blocks have none).
+            let bound = t_error_bound(
+                [max3(ax, bx, cx), max3(ay, by, cy), max3(az, bz, cz)],
+                max3(u, v, w),
+                abs(_mm256_mul_ps(r.s[2], inv_det)),
+            );
+            mask &= _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_GT_OQ>(t, bound)) as u32;
+        }
         (
             mask,
             t,
             _mm256_mul_ps(v, inv_det),
             _mm256_mul_ps(w, inv_det),
         )
+    }
+
+    #[inline(always)]
+    unsafe fn abs(a: __m256) -> __m256 {
+        _mm256_andnot_ps(_mm256_set1_ps(-0.0), a)
+    }
+
+    /// max(|a|, |b|, |c|) per lane, in the portable test's order.
+    #[inline(always)]
+    unsafe fn max3(a: __m256, b: __m256, c: __m256) -> __m256 {
+        _mm256_max_ps(_mm256_max_ps(abs(a), abs(b)), abs(c))
+    }
+
+    /// [`super::t_error_bound`] on eight lanes, the same operations in the same order.
+    #[inline(always)]
+    unsafe fn t_error_bound(max_xyz: [__m256; 3], max_e: __m256, abs_sz_inv_det: __m256) -> __m256 {
+        let [x, y, z] = max_xyz;
+        let gamma5 = _mm256_set1_ps(super::gamma(5.0));
+        let dx = _mm256_mul_ps(gamma5, _mm256_add_ps(x, z));
+        let dy = _mm256_mul_ps(gamma5, _mm256_add_ps(y, z));
+        let gxy = _mm256_mul_ps(_mm256_mul_ps(_mm256_set1_ps(super::gamma(2.0)), x), y);
+        let sum = _mm256_add_ps(
+            _mm256_add_ps(gxy, _mm256_mul_ps(dy, x)),
+            _mm256_mul_ps(dx, y),
+        );
+        let de = _mm256_mul_ps(_mm256_set1_ps(2.0), sum);
+        let two_gamma4 = _mm256_mul_ps(_mm256_set1_ps(2.0), _mm256_set1_ps(super::gamma(4.0)));
+        let inner = _mm256_add_ps(_mm256_mul_ps(two_gamma4, max_e), de);
+        let three_z = _mm256_mul_ps(_mm256_set1_ps(3.0), z);
+        _mm256_mul_ps(_mm256_mul_ps(three_z, inner), abs_sz_inv_det)
     }
 
     /// Lanes whose triangle is `id`.
