@@ -108,16 +108,14 @@ fn format_of(path: &Path) -> Result<Format, ImageError> {
 
 /// Writes `image` as linear EXR or display PNG (with `exposure` stops), atomically.
 pub fn write_image(path: &Path, image: &LayerImage, exposure: f32) -> Result<(), ImageError> {
-    let format = format_of(path)?;
-    let bytes = encode(path, image, exposure, format)?;
-    write_atomically(path, &bytes)
+    let bytes = encode(path, image, exposure, format_of(path)?)?;
+    write_via_temporary(path, &bytes, true)
 }
 
 /// [`write_image`] to a name that must not exist yet ([`write_new_atomically`]).
 pub fn write_new_image(path: &Path, image: &LayerImage, exposure: f32) -> Result<(), ImageError> {
-    let format = format_of(path)?;
-    let bytes = encode(path, image, exposure, format)?;
-    write_new_atomically(path, &bytes)
+    let bytes = encode(path, image, exposure, format_of(path)?)?;
+    write_via_temporary(path, &bytes, false)
 }
 
 fn encode(
