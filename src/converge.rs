@@ -20,6 +20,7 @@
 
 pub mod output;
 pub mod plot;
+pub mod regions;
 pub mod report;
 pub mod text;
 

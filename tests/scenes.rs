@@ -612,3 +612,64 @@ fn every_asset_loads_and_its_reference_fits() {
     let path_only = read_image(std::path::Path::new("tests/data/lamp-caustic-path.exr")).unwrap();
     assert_eq!((path_only.width, path_only.height), (256, 256));
 }
+
+/// Issue 10's point of veach-mis, plate by plate: MIS beats both strategies it combines, BSDF
+/// sampling alone (`naive`) and light sampling alone (`nee`), on every plate, each single
+/// strategy losing by far on the plates where it is weak. Judged at equal samples per pixel (a
+/// sample of each costs about the same: `docs/tradeoffs.md`, whose part-by-part table gives
+/// the equal-time factors, 2.6× to 5 000× in its last run) by relMSE against the reference on
+/// the pixels where the camera sees each plate (`converge::regions`, as the report scores).
+/// The factors asked for are well inside the measured ones: at this budget, over four seeds,
+/// nee/mis was 2.3–2.9× on the roughest plate and 160–1 500× on the sharpest, naive/mis
+/// 3.9–3 100× on the sharpest and 1 200–1 900× on the roughest.
+#[test]
+fn veach_mis_mis_beats_both_single_strategies_on_every_plate() {
+    use bidirlab::converge::regions::material_regions;
+    use bidirlab::metrics::compare_masked;
+    let scene = builtin("veach-mis");
+    let reference = BuiltinReference::find("veach-mis")
+        .expect("a shipped reference")
+        .at_size(SIZE, SIZE)
+        .expect("the reference reads")
+        .expect("256 is a multiple of the render size");
+    let plates = material_regions(&scene, SIZE, SIZE, "plate_");
+    assert_eq!(plates.len(), 4, "veach-mis has four plates in view");
+    let errors = |integrator: &str| -> Vec<f64> {
+        let (film, _) = render(&scene, settings(integrator, SIZE, SIZE, 256, &[]));
+        let image = film.snapshot(0);
+        assert_all_finite(&image);
+        plates
+            .iter()
+            .map(|p| {
+                compare_masked(&image, &reference.image, Some(&p.mask))
+                    .expect("same size")
+                    .rel_mse
+            })
+            .collect()
+    };
+    let (mis, nee, naive) = (errors("mis"), errors("nee"), errors("naive"));
+    for (k, p) in plates.iter().enumerate() {
+        eprintln!(
+            "{}: relMSE mis {:.3e}, nee {:.3e} ({:.1}×), naive {:.3e} ({:.1}×)",
+            p.name,
+            mis[k],
+            nee[k],
+            nee[k] / mis[k],
+            naive[k],
+            naive[k] / mis[k]
+        );
+        assert!(
+            nee[k] > 1.25 * mis[k] && naive[k] > 1.25 * mis[k],
+            "{}: mis must beat both single strategies: relMSE mis {:.3e}, nee {:.3e}, naive {:.3e}",
+            p.name,
+            mis[k],
+            nee[k],
+            naive[k]
+        );
+    }
+    // Each single strategy loses by an order of magnitude where the scene says it should: light
+    // sampling on the sharpest plate (a narrow lobe a light sample rarely falls in), BSDF
+    // sampling on the roughest (small lights a wide lobe rarely hits).
+    assert!(nee[0] > 10.0 * mis[0], "nee on the sharpest plate");
+    assert!(naive[3] > 10.0 * mis[3], "naive on the roughest plate");
+}

@@ -362,8 +362,10 @@ def veach_mis():
 def door():
     g = Gltf("door",
              "A closed room lit only through a door left ajar from a lit room next to it: all light "
-             "arrives after diffuse bounces through a 9 cm gap, so camera paths find it rarely and "
-             "light paths easily, and light tracing, BDPT and VCM win by large factors.")
+             "arrives after diffuse bounces through a 9 cm gap, which camera paths find rarely and "
+             "light paths easily, so light tracing and virtual point lights win; BDPT, joining every "
+             "pair of vertices of its long sub-paths, pays for all of them and gains little over the "
+             "path tracer, and VCM's merges add only their cost on diffuse walls.")
     W, H = 2.0, 2.5             # room A (camera): x in [-W, W], z in [0, zA], y in [0, H]
     zA = 4.0
     bx0, bx1, zB = -1.0, 1.5, -1.8  # room B (light): x in [bx0, bx1], z in [zB, 0]

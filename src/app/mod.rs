@@ -183,7 +183,12 @@ impl ViewerApp {
         let scene = Arc::new(scene);
         let renderer = Renderer::new(scene.clone(), state.desired(scene.default_resolution()))?;
         let ctx = cc.egui_ctx.clone();
-        let feed = Feed::start(Box::new(move || ctx.request_repaint()))?;
+        // A new image needs one UI pass. egui answers `request_repaint` with two passes ("to
+        // give some things time to settle"), and on a software rasteriser every pass is about
+        // 40 ms of a core taken from the render; a request with a delay gets exactly one.
+        let feed = Feed::start(Box::new(move || {
+            ctx.request_repaint_after(Duration::from_millis(1))
+        }))?;
         let has_gpu = match &cc.wgpu_render_state {
             Some(rs) => {
                 display::DisplayGpu::install(rs);

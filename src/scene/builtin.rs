@@ -10,6 +10,10 @@ pub struct BuiltinScene {
     pub name: &'static str,
     pub description: &'static str,
     bytes: &'static [u8],
+    /// Where the scene's point lies in parts that `bidirlab report` scores one by one: the
+    /// prefix of the names of the materials whose pixels (seen first through their centres)
+    /// make a part each. None: the report scores the whole image only.
+    pub parts: Option<&'static str>,
 }
 
 pub const BUILTIN_SCENES: &[BuiltinScene] = &[
@@ -17,31 +21,37 @@ pub const BUILTIN_SCENES: &[BuiltinScene] = &[
         name: "cornell-box",
         description: "The classic Cornell box, Lambertian walls and two boxes under a small one-sided ceiling light: every path is diffuse and the light is small, so connecting to the light (next event estimation) beats waiting to hit it by a wide margin, and every integrator must converge to the same image.",
         bytes: include_bytes!("../../assets/cornell-box.gltf"),
+        parts: None,
     },
     BuiltinScene {
         name: "caustic-glass",
         description: "The Cornell box with a glass and a mirror sphere under a smaller, brighter light: the caustics they throw on the floor and walls are found by camera paths only when a BSDF-sampled ray happens to hit the light, by light paths easily, and light tracing cannot see what lies behind the glass or in the mirror.",
         bytes: include_bytes!("../../assets/caustic-glass.gltf"),
+        parts: None,
     },
     BuiltinScene {
         name: "veach-mis",
         description: "Veach's multiple importance sampling scene: four GGX plates of decreasing roughness reflect four spherical lights of equal power whose radii span a factor of 64, so BSDF sampling wins where a sharp plate reflects a large light, light sampling where a rough plate reflects a small one, and MIS wins everywhere.",
         bytes: include_bytes!("../../assets/veach-mis.gltf"),
+        parts: Some("plate_"),
     },
     BuiltinScene {
         name: "door",
-        description: "A closed room lit only through a door left ajar from a lit room next to it: all light arrives after diffuse bounces through a 9 cm gap, so camera paths find it rarely and light paths easily, and light tracing, BDPT and VCM win by large factors.",
+        description: "A closed room lit only through a door left ajar from a lit room next to it: all light arrives after diffuse bounces through a 9 cm gap, which camera paths find rarely and light paths easily, so light tracing and virtual point lights win; BDPT, joining every pair of vertices of its long sub-paths, pays for all of them and gains little over the path tracer, and VCM's merges add only their cost on diffuse walls.",
         bytes: include_bytes!("../../assets/door.gltf"),
+        parts: None,
     },
     BuiltinScene {
         name: "lamp-caustic",
         description: "A point light (a delta light: no camera path can hit it) over a diffuse table with a glass sphere and a mirror ring: their caustics on the table only light-started paths render, and the caustics seen through the glass (specular-diffuse-specular) only merging renders.",
         bytes: include_bytes!("../../assets/lamp-caustic.gltf"),
+        parts: None,
     },
     BuiltinScene {
         name: "glossy-corner",
         description: "GGX and Lambertian surfaces meeting at corners right next to an area light: where virtual point lights splotch and clamping them darkens the corners, and where photon mapping blurs contact shadows and glossy reflections.",
         bytes: include_bytes!("../../assets/glossy-corner.gltf"),
+        parts: None,
     },
 ];
 
