@@ -621,7 +621,7 @@ fn every_asset_loads_and_its_reference_fits() {
 /// the pixels where the camera sees each plate (`converge::regions`, as the report scores).
 /// The factors asked for are well inside the measured ones: at this budget, over four seeds,
 /// nee/mis was 2.3–2.9× on the roughest plate and 160–1 500× on the sharpest, naive/mis
-/// 3.9–3 100× on the sharpest and 1 200–1 900× on the roughest.
+/// 3.9–3 100× on the sharpest and 450–1 900× on the roughest.
 #[test]
 fn veach_mis_mis_beats_both_single_strategies_on_every_plate() {
     use bidirlab::converge::regions::material_regions;
