@@ -303,22 +303,34 @@ pub mod x86 {
         let negative = _mm256_cmp_ps::<_CMP_LT_OQ>(_mm256_min_ps(_mm256_min_ps(u, v), w), zero);
         let positive = _mm256_cmp_ps::<_CMP_GT_OQ>(_mm256_max_ps(_mm256_max_ps(u, v), w), zero);
         let det = _mm256_add_ps(_mm256_add_ps(u, v), w);
-        let inv_det = _mm256_div_ps(_mm256_set1_ps(1.0), det);
         let t_scaled = _mm256_add_ps(
             _mm256_add_ps(_mm256_mul_ps(u, az), _mm256_mul_ps(v, bz)),
             _mm256_mul_ps(w, cz),
         );
-        let t = _mm256_mul_ps(t_scaled, _mm256_mul_ps(r.s[2], inv_det));
         let nonzero = _mm256_cmp_ps::<_CMP_NEQ_OQ>(det, zero);
+        let inside = _mm256_andnot_ps(_mm256_and_ps(negative, positive), nonzero);
+        // Before dividing: t = t_scaled·sz / det can lie in (0, t_max) only where t_scaled·sz
+        // and det have the same sign and |t_scaled·sz| ≤ t_max·|det|. Tested loosely (the
+        // slack covers the roundings of the exact test below, so no lane it would take is
+        // dropped here, and the result is the same to the bit), this lets blocks with no
+        // candidate lane, most of them, skip the division, the exact test and the error bound.
+        let t_det = _mm256_mul_ps(t_scaled, r.s[2]);
+        let reach = _mm256_mul_ps(_mm256_set1_ps(t_max * (1.0 + 1.0 / 65536.0)), abs(det));
+        let near_enough = _mm256_cmp_ps::<_CMP_LE_OQ>(abs(t_det), reach);
+        let signs_differ = _mm256_movemask_ps(_mm256_xor_ps(t_det, det)) as u32;
+        let candidates =
+            _mm256_movemask_ps(_mm256_and_ps(inside, near_enough)) as u32 & !signs_differ;
+        if candidates == 0 {
+            return (0, zero, zero, zero);
+        }
+        let inv_det = _mm256_div_ps(_mm256_set1_ps(1.0), det);
+        let t = _mm256_mul_ps(t_scaled, _mm256_mul_ps(r.s[2], inv_det));
         let in_front = _mm256_cmp_ps::<_CMP_GT_OQ>(t, zero);
         let in_range = _mm256_cmp_ps::<_CMP_LT_OQ>(t, _mm256_set1_ps(t_max));
-        let ok = _mm256_and_ps(
-            _mm256_andnot_ps(_mm256_and_ps(negative, positive), nonzero),
-            _mm256_and_ps(in_front, in_range),
-        );
+        let ok = _mm256_and_ps(inside, _mm256_and_ps(in_front, in_range));
         let mut mask = _mm256_movemask_ps(ok) as u32;
         if mask != 0 {
-            // The distance's error bound, only where some lane hits (most blocks have none).
+            // The distance's error bound, only where some lane hits.
             let bound = t_error_bound(
                 [max3(ax, bx, cx), max3(ay, by, cy), max3(az, bz, cz)],
                 max3(u, v, w),
