@@ -826,15 +826,46 @@ fn conclusion(results: &[SceneResult]) -> String {
             }
         }
     }
-    s.push_str(
+    let _ = write!(
+        s,
         "The path tracers differ in how they reach the light, not in what they converge to: with a small light \
          and diffuse walls, connecting to the light (nee, mis) wins by a wide margin over waiting to hit it \
-         (naive); MIS pays a little for robustness that diffuse scenes do not need (no built-in scene has a \
-         glossy surface yet, where it would earn that back); and paths the camera side can only reach by chance \
+         (naive); {}; and paths the camera side can only reach by chance \
          (caustics through glass or off a mirror) stay expensive for all of them: that is what the light-path \
          and bidirectional methods are for.",
+        mis_on_glossy(results)
     );
     s
+}
+
+/// What MIS's robustness buys across the scenes: on diffuse scenes a little cost, on glossy ones
+/// (where BSDF sampling beats light sampling) its efficiency against `nee`, relMSE × seconds at
+/// the end of each run.
+fn mis_on_glossy(results: &[SceneResult]) -> String {
+    let glossy: Vec<String> = results
+        .iter()
+        .filter(|r| r.features.glossy_area_fraction > 0.0)
+        .map(|r| {
+            let efficiency = |label| row(&r.summary, label).map(|x| x.rel_mse * x.elapsed);
+            match (efficiency("nee"), efficiency("mis")) {
+                (Some(nee), Some(mis)) if mis > 0.0 => {
+                    format!("{} {} as efficient as nee", r.scene, times(nee / mis))
+                }
+                _ => r.scene.clone(),
+            }
+        })
+        .collect();
+    if glossy.is_empty() {
+        "MIS pays a little for robustness that diffuse scenes do not need (no scene here has a glossy \
+         surface, where it would earn that back)"
+            .to_string()
+    } else {
+        format!(
+            "MIS pays a little for robustness that diffuse scenes do not need, and earns it back where \
+             surfaces are glossy (mis on {})",
+            glossy.join(", on ")
+        )
+    }
 }
 
 #[cfg(test)]
@@ -887,6 +918,32 @@ mod tests {
             summary,
             parts: Vec::new(),
         }
+    }
+
+    /// The closing paragraph says what MIS buys on glossy scenes, and says there are none only
+    /// where there are none.
+    #[test]
+    fn the_conclusion_knows_which_scenes_are_glossy() {
+        let runs = || vec![run("nee", 0.1, 1e6), run("mis", 0.01, 1e6)];
+        let diffuse = || result("box", SceneFeatures::default(), runs());
+        let glossy = result(
+            "plates",
+            SceneFeatures {
+                glossy_area_fraction: 0.2,
+                ..Default::default()
+            },
+            runs(),
+        );
+        let c = conclusion(&[diffuse()]);
+        assert!(c.contains("no scene here has a glossy surface"), "{c}");
+        let c = conclusion(&[diffuse(), glossy]);
+        assert!(
+            c.contains(
+                "earns it back where surfaces are glossy (mis on plates 10× as efficient as nee)"
+            ),
+            "{c}"
+        );
+        assert!(!c.contains("no scene here has"), "{c}");
     }
 
     /// The part-by-part table lists every run, and the sentence gives mis's factor against
