@@ -16,9 +16,10 @@ use glam::Vec2;
 pub struct Region {
     /// The material's name in the scene file.
     pub name: String,
-    /// One entry per pixel, row by row: true where the region is (and the reference's mask,
-    /// if any, keeps the pixel).
+    /// One entry per pixel, row by row: true where the camera sees the material first (a
+    /// reference's own mask is applied later, by [`score`]).
     pub mask: Vec<bool>,
+    /// Pixels in `mask`.
     pub pixels: usize,
 }
 
