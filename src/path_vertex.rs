@@ -336,7 +336,7 @@ pub fn trace_light_subpath<V: FnMut(&mut Tracer, &LightVertex, &SurfaceInteracti
 ) -> Option<EmissionSample> {
     #[cfg(target_arch = "x86_64")]
     if crate::simd::has_avx2_fma() {
-        #[target_feature(enable = "avx2,fma")]
+        #[target_feature(enable = "avx2,fma,popcnt,lzcnt,bmi1,bmi2")]
         unsafe fn avx2<V: FnMut(&mut Tracer, &LightVertex, &SurfaceInteraction)>(
             tracer: &mut Tracer,
             sampler: &mut Sampler,
@@ -659,7 +659,7 @@ pub fn camera_strategies<S: FnMut(Strategy, Contribution)>(
 ) {
     #[cfg(target_arch = "x86_64")]
     if crate::simd::has_avx2_fma() {
-        #[target_feature(enable = "avx2,fma")]
+        #[target_feature(enable = "avx2,fma,popcnt,lzcnt,bmi1,bmi2")]
         unsafe fn avx2<S: FnMut(Strategy, Contribution)>(
             tracer: &mut Tracer,
             sampler: &mut Sampler,

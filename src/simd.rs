@@ -1,19 +1,54 @@
 //! Run-time choice of an AVX2 + FMA build of the hot loops.
 //!
 //! The hot paths (BVH traversal, sampling, shading) are `#[inline]`, so an integrator's walk
-//! marked `#[inline(always)]` and called from a `#[target_feature(enable = "avx2,fma")]`
-//! wrapper is compiled a second time for those instructions. On the reference machine that was
-//! 8–15% more samples per CPU-second, and the binary still runs on any x86-64.
+//! marked `#[inline(always)]` and called from a
+//! `#[target_feature(enable = "avx2,fma,popcnt,lzcnt,bmi1,bmi2")]` wrapper is compiled a second
+//! time for those instructions. On the reference machine that was 8–15% more samples per
+//! CPU-second, and the binary still runs on any x86-64.
+//!
+//! The bit-manipulation set (POPCNT, LZCNT, BMI1, BMI2) comes with AVX2 on every processor
+//! that has it, but is a feature of its own: without it `count_ones` in the traversal's
+//! child-rank step was a multiply-and-shift sequence on the critical path of every node visit.
+//! Enabling it made closest-hit and shadow rays 5–10% faster (mis's recorded rays replayed on
+//! cornell-box, lamp-caustic, veach-mis and glass-ball, one thread, wall time).
 
-/// True when this processor can run the AVX2 + FMA copies (cached by the standard library).
-#[inline]
+/// True when this processor can run the AVX2 copies: AVX2, FMA and the bit-manipulation set
+/// they are compiled with. Asked once per ray query, so the answer is kept in one byte: six
+/// `is_x86_feature_detected!` checks were about 45 instructions a query (3% of a traversal's
+/// instructions on glass-ball, by callgrind).
+#[inline(always)]
 pub fn has_avx2_fma() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
-        std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
+        match DETECTED.load(std::sync::atomic::Ordering::Relaxed) {
+            2 => true,
+            1 => false,
+            _ => detect(),
+        }
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
         false
     }
+}
+
+/// What [`has_avx2_fma`] found: 0 not asked yet, 1 no, 2 yes.
+#[cfg(target_arch = "x86_64")]
+static DETECTED: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(0);
+
+#[cfg(target_arch = "x86_64")]
+#[cold]
+#[inline(never)]
+fn detect() -> bool {
+    let yes = std::is_x86_feature_detected!("avx2")
+        && std::is_x86_feature_detected!("fma")
+        && std::is_x86_feature_detected!("popcnt")
+        && std::is_x86_feature_detected!("lzcnt")
+        && std::is_x86_feature_detected!("bmi1")
+        && std::is_x86_feature_detected!("bmi2");
+    DETECTED.store(
+        if yes { 2 } else { 1 },
+        std::sync::atomic::Ordering::Relaxed,
+    );
+    yes
 }

@@ -205,7 +205,7 @@ impl Accel {
     }
 
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
+    #[target_feature(enable = "avx2,fma,popcnt,lzcnt,bmi1,bmi2")]
     fn query_avx2<const ANY: bool>(
         &self,
         origin: Vec3,

@@ -160,7 +160,7 @@ impl CameraPhase for PathTracer {
 impl PathTracer {
     /// [`PathTracer::walk`] compiled for AVX2 + FMA (see [`crate::simd`]).
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
+    #[target_feature(enable = "avx2,fma,popcnt,lzcnt,bmi1,bmi2")]
     fn walk_avx2(
         &self,
         tracer: &mut Tracer,
