@@ -24,6 +24,7 @@ pub mod interaction;
 pub mod kd_tree;
 pub mod light;
 pub mod math;
+pub mod memory;
 pub mod metrics;
 pub mod pass;
 pub mod path_vertex;

@@ -3,5 +3,6 @@
 mod cli;
 
 fn main() {
+    bidirlab::memory::return_freed_memory_promptly();
     std::process::exit(cli::run());
 }

@@ -61,13 +61,46 @@ pub struct CameraSample {
 }
 
 /// The light sub-paths' products in index order: path `i` left `items[ends[i−1]..ends[i]]`.
+/// Dropped, it leaves its vector (emptied, its memory kept) for the next pass's light phase on
+/// the same thread (see [`SPARE_ITEMS`]).
 #[derive(Debug, Default)]
-pub struct LightPaths<T> {
+pub struct LightPaths<T: 'static> {
     pub items: Vec<T>,
     pub ends: Vec<u32>,
 }
 
-impl<T> LightPaths<T> {
+thread_local! {
+    /// The last pass's item vector, kept for the next pass on this thread (a session's passes
+    /// run one after another on its thread). A pass's items are megabytes; a new vector each
+    /// pass came back from the system as fresh pages, zeroed at their first touch, which cost
+    /// `bdpt` 4% of its samples/s on SmallVCM's box at 256² once freed memory was returned
+    /// promptly ([`crate::memory`]). Holds one vector of one type: a pass of another
+    /// integrator replaces it.
+    static SPARE_ITEMS: std::cell::RefCell<Option<Box<dyn std::any::Any>>> =
+        const { std::cell::RefCell::new(None) };
+}
+
+/// An empty vector for a pass's items: the spare one if it holds `T`s.
+fn spare_items<T: 'static>() -> Vec<T> {
+    SPARE_ITEMS
+        .with(|s| s.borrow_mut().take())
+        .and_then(|b| b.downcast::<Vec<T>>().ok())
+        .map(|v| *v)
+        .unwrap_or_default()
+}
+
+impl<T: 'static> Drop for LightPaths<T> {
+    fn drop(&mut self) {
+        let mut items = std::mem::take(&mut self.items);
+        if items.capacity() > 0 {
+            items.clear();
+            // A thread being torn down has no spare slot any more: the vector is freed.
+            let _ = SPARE_ITEMS.try_with(|s| *s.borrow_mut() = Some(Box::new(items)));
+        }
+    }
+}
+
+impl<T: 'static> LightPaths<T> {
     pub fn path(&self, i: usize) -> &[T] {
         if i >= self.ends.len() {
             return &[];
@@ -110,6 +143,11 @@ pub struct LightPhase<'a> {
 /// Light sub-paths per task: enough to be worth a task, few enough that a stop waits little.
 const CHUNK: usize = 64;
 
+/// Chunks per thread traced between two appends to the pass's items: enough that the threads
+/// rarely wait for each other at the end of a wave, few enough that a wave's items are a small
+/// part of the pass's.
+const CHUNKS_PER_THREAD_IN_A_WAVE: usize = 16;
+
 /// Keeps the light sub-paths' streams apart from the pixels' under the same seed.
 const LIGHT_STREAM_SALT: u64 = 0x6C69_6768_745F_7061;
 
@@ -142,7 +180,7 @@ impl<'a> LightPhase<'a> {
     /// trace function wrote them (one pass of light sub-paths is one sample per pixel of the
     /// splat image), and only once per pass: a pass resumed after a stop traces its light
     /// phase again, identically, and keeps the splats it added the first time.
-    pub fn trace<T: Send>(
+    pub fn trace<T: Send + 'static>(
         &self,
         count: usize,
         trace: impl Fn(&mut LightPathContext, &mut Vec<T>) + Sync,
@@ -154,42 +192,69 @@ impl<'a> LightPhase<'a> {
             .collect();
         let seed = mix64(self.seed ^ LIGHT_STREAM_SALT);
         let started = Instant::now();
-        let chunks: Vec<Option<(Vec<T>, Vec<u32>)>> = (0..count.div_ceil(CHUNK))
-            .into_par_iter()
-            .map(|c| {
-                if self.stopped() {
-                    return None;
-                }
-                let slot = rayon::current_thread_index().unwrap_or(0) % threads;
-                let mut splats = buffers[slot].lock().unwrap_or_else(|e| e.into_inner());
-                let mut tracer = Tracer::new(self.scene);
-                if self.log.is_some() {
-                    tracer.log = Some(Vec::new());
-                }
-                let (mut items, mut ends) = (Vec::new(), Vec::new());
-                for index in (c * CHUNK..((c + 1) * CHUNK).min(count)).map(|i| i as u64) {
-                    let mut sampler = Sampler::new(self.sampler, seed, index, self.pass);
-                    let mut ctx = LightPathContext {
-                        tracer: &mut tracer,
-                        sampler: &mut sampler,
-                        index,
-                        splats: &mut splats,
-                    };
-                    trace(&mut ctx, &mut items);
-                    ends.push(items.len() as u32);
-                }
-                self.totals.add_rays(&tracer);
-                if let (Some(log), Some(rays)) = (self.log, tracer.log.take()) {
-                    log.lock().unwrap_or_else(|e| e.into_inner()).extend(rays);
-                }
-                self.totals
-                    .light_paths
-                    .fetch_add(ends.len() as u64, Ordering::Relaxed);
-                Some((items, ends))
-            })
-            .collect();
+        let trace_chunk = |c: usize| -> Option<(Vec<T>, Vec<u32>)> {
+            if self.stopped() {
+                return None;
+            }
+            let slot = rayon::current_thread_index().unwrap_or(0) % threads;
+            let mut splats = buffers[slot].lock().unwrap_or_else(|e| e.into_inner());
+            let mut tracer = Tracer::new(self.scene);
+            if self.log.is_some() {
+                tracer.log = Some(Vec::new());
+            }
+            let (mut items, mut ends) = (Vec::new(), Vec::new());
+            for index in (c * CHUNK..((c + 1) * CHUNK).min(count)).map(|i| i as u64) {
+                let mut sampler = Sampler::new(self.sampler, seed, index, self.pass);
+                let mut ctx = LightPathContext {
+                    tracer: &mut tracer,
+                    sampler: &mut sampler,
+                    index,
+                    splats: &mut splats,
+                };
+                trace(&mut ctx, &mut items);
+                ends.push(items.len() as u32);
+            }
+            self.totals.add_rays(&tracer);
+            if let (Some(log), Some(rays)) = (self.log, tracer.log.take()) {
+                log.lock().unwrap_or_else(|e| e.into_inner()).extend(rays);
+            }
+            self.totals
+                .light_paths
+                .fetch_add(ends.len() as u64, Ordering::Relaxed);
+            Some((items, ends))
+        };
+        // Chunks are traced a wave at a time and each wave appended in index order, so the
+        // pass's items are held once: collecting every chunk first and then copying them into
+        // one vector held them twice at the end of the phase (bdpt on SmallVCM's box, 256²:
+        // about 10 MB of light vertices a pass, twice). A growing vector this large is moved
+        // by remapping its pages, not copied.
+        let mut out = LightPaths {
+            items: spare_items(),
+            ends: Vec::with_capacity(count),
+        };
+        let chunk_count = count.div_ceil(CHUNK);
+        let wave = (threads * CHUNKS_PER_THREAD_IN_A_WAVE).max(1);
+        let mut stopped = false;
+        for first in (0..chunk_count).step_by(wave) {
+            let chunks: Vec<Option<(Vec<T>, Vec<u32>)>> = (first..(first + wave).min(chunk_count))
+                .into_par_iter()
+                .map(trace_chunk)
+                .collect();
+            for chunk in chunks {
+                let Some((items, ends)) = chunk else {
+                    stopped = true;
+                    break;
+                };
+                let base = out.items.len() as u32;
+                out.ends.extend(ends.iter().map(|e| e + base));
+                out.items.extend(items);
+            }
+            if stopped {
+                break;
+            }
+        }
         add_nanos(&self.totals.light_nanos, started);
-        if chunks.iter().any(Option::is_none) || self.stopped() {
+        if stopped || self.stopped() {
             return None;
         }
         let started = Instant::now();
@@ -201,15 +266,34 @@ impl<'a> LightPhase<'a> {
             self.film.add_splat_pass(&splats);
         }
         add_nanos(&self.totals.splat_nanos, started);
-        let mut out = LightPaths {
-            items: Vec::new(),
-            ends: Vec::with_capacity(count),
-        };
-        for (items, ends) in chunks.into_iter().flatten() {
-            let base = out.items.len() as u32;
-            out.ends.extend(ends.iter().map(|e| e + base));
-            out.items.extend(items);
-        }
         Some(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A pass's dropped item vector is the next pass's, emptied, on the same thread; a pass
+    /// of another item type gets a new one.
+    #[test]
+    fn the_next_pass_reuses_the_last_pass_item_vector() {
+        let mut paths = LightPaths {
+            items: Vec::with_capacity(1000),
+            ends: vec![1],
+        };
+        paths.items.push(7u64);
+        let memory = paths.items.as_ptr();
+        drop(paths);
+        let next: Vec<u64> = spare_items();
+        assert!(next.is_empty() && next.capacity() >= 1000);
+        assert_eq!(next.as_ptr(), memory);
+        // Taken: the slot is empty until the next drop.
+        assert_eq!(spare_items::<u64>().capacity(), 0);
+        drop(LightPaths {
+            items: next,
+            ends: Vec::new(),
+        });
+        assert_eq!(spare_items::<u32>().capacity(), 0);
     }
 }

@@ -284,7 +284,7 @@ impl Integrator for PhotonMapper {
             mis: MisConstants::new(1, count, false, false, 0.0),
         };
         let longest = self.max_depth.saturating_sub(1).max(1);
-        let shot = phase.trace(count, |ctx, store| {
+        let mut shot = phase.trace(count, |ctx, store| {
             trace_light_subpath(ctx.tracer, ctx.sampler, &walk, |_, v, _| {
                 if v.length <= longest {
                     store.push(Photon {
@@ -319,13 +319,14 @@ impl Integrator for PhotonMapper {
         let (caustic, global): (Vec<Photon>, Vec<Photon>) = if gather {
             (
                 shot.items.iter().copied().filter(|p| p.caustic).collect(),
-                shot.items,
+                std::mem::take(&mut shot.items),
             )
         } else {
             let skip_direct = self.direct_by_light_samples;
             let kept = shot
                 .items
-                .into_iter()
+                .iter()
+                .copied()
                 .filter(|p| !(skip_direct && p.length == 1));
             if separate_caustics {
                 kept.partition(|p| p.caustic)

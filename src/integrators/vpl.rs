@@ -137,7 +137,7 @@ impl Integrator for Vpl {
         };
         // A VPL y lights x over one more segment, and x is at least one from the camera.
         let longest = self.vpl_depth.min(self.max_depth.saturating_sub(2));
-        let paths = phase.trace(self.vpls, |ctx, store| {
+        let mut paths = phase.trace(self.vpls, |ctx, store| {
             trace_light_subpath(ctx.tracer, ctx.sampler, &walk, |_, v, si| {
                 if v.length <= longest {
                     store.push(VirtualLight { v: *v, si: *si });
@@ -146,7 +146,7 @@ impl Integrator for Vpl {
         })?;
         Some(Box::new(VplPass {
             vpl: self,
-            lights: paths.items,
+            lights: std::mem::take(&mut paths.items),
             inv_paths: 1.0 / self.vpls as f32,
         }))
     }
