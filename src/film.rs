@@ -304,7 +304,7 @@ impl Film {
 impl Band {
     /// Accumulates one sample (one value per layer) at pixel `p` of this band (row-major inside
     /// the band). Returns false, storing nothing, if any value is NaN or infinite.
-    #[inline]
+    #[inline(always)]
     pub fn add_sample(&mut self, p: usize, values: &[Color]) -> bool {
         if !values.iter().all(|v| v.is_finite()) {
             return false;

@@ -54,7 +54,7 @@ impl<'a> PassContext<'a> {
 
 /// The camera sample of pixel (x, y) in pass `pass`: its own sample stream, the box-filter
 /// jitter it draws first, and the ray through that raster position.
-#[inline]
+#[inline(always)]
 fn camera_sample(
     ctx: &PassContext,
     rays: &crate::camera::RasterRays,
@@ -73,6 +73,99 @@ fn camera_sample(
         dir: rays.direction(raster),
     };
     (sample, sampler)
+}
+
+/// One camera sample for every pixel of `band`: returns how many were dropped (NaN or
+/// infinite). On processors with AVX2 this loop is compiled for it, as the integrators' walks
+/// are (`crate::simd`): the camera sample's Sobol hashing and the film's sums over every
+/// layer are per-sample costs that show on scenes with short paths (veach-mis: 15% of `mis`).
+#[allow(clippy::too_many_arguments)]
+fn band_samples(
+    ctx: &PassContext,
+    camera_phase: &dyn CameraPhase,
+    tracer: &mut Tracer,
+    band: &mut crate::film::Band,
+    rays: &crate::camera::RasterRays,
+    layer_count: usize,
+    width: u32,
+    pass: u64,
+) -> u64 {
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn each_pixel(
+        ctx: &PassContext,
+        camera_phase: &dyn CameraPhase,
+        tracer: &mut Tracer,
+        band: &mut crate::film::Band,
+        rays: &crate::camera::RasterRays,
+        layer_count: usize,
+        width: u32,
+        pass: u64,
+    ) -> u64 {
+        let mut values = vec![Color::ZERO; layer_count];
+        let mut dropped = 0u64;
+        for row in 0..band.rows {
+            let y = band.y0 + row;
+            for x in 0..width {
+                let (sample, mut sampler) = camera_sample(ctx, rays, width, x, y, pass);
+                values.fill(Color::ZERO);
+                camera_phase.radiance(tracer, &sample, &mut sampler, &mut values);
+                if !band.add_sample((row * width + x) as usize, &values) {
+                    dropped += 1;
+                }
+            }
+        }
+        dropped
+    }
+    #[cfg(target_arch = "x86_64")]
+    if crate::simd::has_avx2_fma() {
+        #[target_feature(enable = "avx2,fma,popcnt,lzcnt,bmi1,bmi2")]
+        #[allow(clippy::too_many_arguments)]
+        unsafe fn avx2(
+            ctx: &PassContext,
+            camera_phase: &dyn CameraPhase,
+            tracer: &mut Tracer,
+            band: &mut crate::film::Band,
+            rays: &crate::camera::RasterRays,
+            layer_count: usize,
+            width: u32,
+            pass: u64,
+        ) -> u64 {
+            each_pixel(
+                ctx,
+                camera_phase,
+                tracer,
+                band,
+                rays,
+                layer_count,
+                width,
+                pass,
+            )
+        }
+        // SAFETY: the processor has AVX2, FMA and the bit-manipulation set (checked above).
+        return unsafe {
+            avx2(
+                ctx,
+                camera_phase,
+                tracer,
+                band,
+                rays,
+                layer_count,
+                width,
+                pass,
+            )
+        };
+    }
+    each_pixel(
+        ctx,
+        camera_phase,
+        tracer,
+        band,
+        rays,
+        layer_count,
+        width,
+        pass,
+    )
 }
 
 /// Renders pass number `pass` into `film`. Returns false if `stop` said so before every band was done
@@ -104,20 +197,17 @@ pub fn render_pass(
             return; // already rendered (a pass resumed after a cancel)
         }
         let mut tracer = Tracer::new(ctx.scene);
-        let mut values = vec![Color::ZERO; layer_count];
-        let mut dropped = 0u64;
         let width = film.width;
-        for row in 0..band.rows {
-            let y = band.y0 + row;
-            for x in 0..width {
-                let (sample, mut sampler) = camera_sample(ctx, &rays, width, x, y, pass);
-                values.fill(Color::ZERO);
-                camera_phase.radiance(&mut tracer, &sample, &mut sampler, &mut values);
-                if !band.add_sample((row * width + x) as usize, &values) {
-                    dropped += 1;
-                }
-            }
-        }
+        let dropped = band_samples(
+            ctx,
+            camera_phase,
+            &mut tracer,
+            &mut band,
+            &rays,
+            layer_count,
+            width,
+            pass,
+        );
         // Counted before the band's pass is, and while its lock is held, so statistics never
         // show a pass whose samples and rays are not in the totals yet.
         let samples = (band.rows * width) as u64;

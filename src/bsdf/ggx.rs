@@ -32,7 +32,7 @@ fn g1(alpha: f32, w: Vec3) -> f32 {
     1.0 / (1.0 + lambda(alpha, w))
 }
 
-#[inline]
+#[inline(always)]
 pub fn eval(reflectance: Color, alpha: f32, wo: Vec3, wi: Vec3) -> Color {
     let (wo, wi) = to_upper(wo, wi);
     if wi.z <= 0.0 || wo.z <= 0.0 {
@@ -61,7 +61,9 @@ pub fn pdf(alpha: f32, wo: Vec3, wi: Vec3) -> f32 {
     dv / (4.0 * wo.dot(wh))
 }
 
-#[inline]
+/// Inlined always so that it is compiled into the integrators' AVX2 walks: called, it ran the
+/// baseline build (veach-mis: 8% of `mis`'s time, outside the walk).
+#[inline(always)]
 pub fn sample(reflectance: Color, alpha: f32, wo: Vec3, u: Vec2) -> Option<BsdfSample> {
     let flip = wo.z < 0.0;
     let wo_up = if flip { -wo } else { wo };
