@@ -75,41 +75,52 @@ fn camera_sample(
     (sample, sampler)
 }
 
-/// One camera sample for every pixel of `band`: returns how many were dropped (NaN or
-/// infinite). On processors with AVX2 this loop is compiled for it, as the integrators' walks
-/// are (`crate::simd`): the camera sample's Sobol hashing and the film's sums over every
-/// layer are per-sample costs that show on scenes with short paths (veach-mis: 15% of `mis`).
-#[allow(clippy::too_many_arguments)]
-fn band_samples(
-    ctx: &PassContext,
-    camera_phase: &dyn CameraPhase,
-    tracer: &mut Tracer,
-    band: &mut crate::film::Band,
-    rays: &crate::camera::RasterRays,
+/// What every band of a pass's camera phase shares.
+struct CameraPass<'a> {
+    ctx: &'a PassContext<'a>,
+    phase: &'a dyn CameraPhase,
+    rays: crate::camera::RasterRays,
     layer_count: usize,
     width: u32,
     pass: u64,
-) -> u64 {
+}
+
+impl CameraPass<'_> {
+    /// One camera sample for every pixel of `band`: returns how many were dropped (NaN or
+    /// infinite). On processors with AVX2 this loop is compiled for it, as the integrators'
+    /// walks are (`crate::simd`): the camera sample's Sobol hashing and the film's sums over
+    /// every layer are per-sample costs that show on scenes with short paths (veach-mis: 15%
+    /// of `mis`).
+    fn band(&self, tracer: &mut Tracer, band: &mut crate::film::Band) -> u64 {
+        #[cfg(target_arch = "x86_64")]
+        if crate::simd::has_avx2_fma() {
+            #[target_feature(enable = "avx2,fma,popcnt,lzcnt,bmi1,bmi2")]
+            unsafe fn avx2(
+                p: &CameraPass,
+                tracer: &mut Tracer,
+                band: &mut crate::film::Band,
+            ) -> u64 {
+                p.each_pixel(tracer, band)
+            }
+            // SAFETY: the processor has AVX2, FMA and the bit-manipulation set (checked above).
+            return unsafe { avx2(self, tracer, band) };
+        }
+        self.each_pixel(tracer, band)
+    }
+
     #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn each_pixel(
-        ctx: &PassContext,
-        camera_phase: &dyn CameraPhase,
-        tracer: &mut Tracer,
-        band: &mut crate::film::Band,
-        rays: &crate::camera::RasterRays,
-        layer_count: usize,
-        width: u32,
-        pass: u64,
-    ) -> u64 {
-        let mut values = vec![Color::ZERO; layer_count];
+    fn each_pixel(&self, tracer: &mut Tracer, band: &mut crate::film::Band) -> u64 {
+        let mut values = vec![Color::ZERO; self.layer_count];
         let mut dropped = 0u64;
+        let width = self.width;
         for row in 0..band.rows {
             let y = band.y0 + row;
             for x in 0..width {
-                let (sample, mut sampler) = camera_sample(ctx, rays, width, x, y, pass);
+                let (sample, mut sampler) =
+                    camera_sample(self.ctx, &self.rays, width, x, y, self.pass);
                 values.fill(Color::ZERO);
-                camera_phase.radiance(tracer, &sample, &mut sampler, &mut values);
+                self.phase
+                    .radiance(tracer, &sample, &mut sampler, &mut values);
                 if !band.add_sample((row * width + x) as usize, &values) {
                     dropped += 1;
                 }
@@ -117,55 +128,6 @@ fn band_samples(
         }
         dropped
     }
-    #[cfg(target_arch = "x86_64")]
-    if crate::simd::has_avx2_fma() {
-        #[target_feature(enable = "avx2,fma,popcnt,lzcnt,bmi1,bmi2")]
-        #[allow(clippy::too_many_arguments)]
-        unsafe fn avx2(
-            ctx: &PassContext,
-            camera_phase: &dyn CameraPhase,
-            tracer: &mut Tracer,
-            band: &mut crate::film::Band,
-            rays: &crate::camera::RasterRays,
-            layer_count: usize,
-            width: u32,
-            pass: u64,
-        ) -> u64 {
-            each_pixel(
-                ctx,
-                camera_phase,
-                tracer,
-                band,
-                rays,
-                layer_count,
-                width,
-                pass,
-            )
-        }
-        // SAFETY: the processor has AVX2, FMA and the bit-manipulation set (checked above).
-        return unsafe {
-            avx2(
-                ctx,
-                camera_phase,
-                tracer,
-                band,
-                rays,
-                layer_count,
-                width,
-                pass,
-            )
-        };
-    }
-    each_pixel(
-        ctx,
-        camera_phase,
-        tracer,
-        band,
-        rays,
-        layer_count,
-        width,
-        pass,
-    )
 }
 
 /// Renders pass number `pass` into `film`. Returns false if `stop` said so before every band was done
@@ -181,11 +143,16 @@ pub fn render_pass(
     let Some(camera_phase) = ctx.integrator.begin_pass(&phase) else {
         return false;
     };
-    let camera_phase: &dyn CameraPhase = camera_phase.as_ref();
-    let layer_count = film.layer_names().len();
-    let rays = ctx
-        .camera
-        .raster_to_rays(Vec2::new(film.width as f32, film.height as f32));
+    let camera = CameraPass {
+        ctx,
+        phase: camera_phase.as_ref(),
+        rays: ctx
+            .camera
+            .raster_to_rays(Vec2::new(film.width as f32, film.height as f32)),
+        layer_count: film.layer_names().len(),
+        width: film.width,
+        pass,
+    };
     let completed = AtomicBool::new(true);
     (0..film.band_count()).into_par_iter().for_each(|b| {
         if stop() {
@@ -197,20 +164,10 @@ pub fn render_pass(
             return; // already rendered (a pass resumed after a cancel)
         }
         let mut tracer = Tracer::new(ctx.scene);
-        let width = film.width;
-        let dropped = band_samples(
-            ctx,
-            camera_phase,
-            &mut tracer,
-            &mut band,
-            &rays,
-            layer_count,
-            width,
-            pass,
-        );
+        let dropped = camera.band(&mut tracer, &mut band);
         // Counted before the band's pass is, and while its lock is held, so statistics never
         // show a pass whose samples and rays are not in the totals yet.
-        let samples = (band.rows * width) as u64;
+        let samples = (band.rows * film.width) as u64;
         totals.samples.fetch_add(samples, Ordering::Relaxed);
         totals.add_rays(&tracer);
         film.count_dropped(dropped);
