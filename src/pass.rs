@@ -226,8 +226,7 @@ impl<'a> LightPhase<'a> {
         // Chunks are traced a wave at a time and each wave appended in index order, so the
         // pass's items are held once: collecting every chunk first and then copying them into
         // one vector held them twice at the end of the phase (bdpt on SmallVCM's box, 256²:
-        // about 10 MB of light vertices a pass, twice). A growing vector this large is moved
-        // by remapping its pages, not copied.
+        // about 16 MB of light vertices a pass, twice).
         let mut out = LightPaths {
             items: spare_items(),
             ends: Vec::with_capacity(count),

@@ -73,27 +73,10 @@ pub fn load_from_slice_with(
     guarded(Path::new(name), || import(name, bytes, None, options))
 }
 
-/// Gives the memory that loading freed back to the system. Parsing the file, decoding its
-/// buffers and building the BVH need several times the memory the scene keeps; glibc's
-/// allocator keeps what they freed for later requests of the same small sizes, so the process
-/// went on holding it for the whole render (a 41 k-triangle scene: 29 MiB before the first
-/// sample, against 10 MiB for the Cornell box). Linux with glibc only; elsewhere a no-op.
-fn release_freed_heap() {
-    #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    // SAFETY: malloc_trim only returns free pages of glibc's heap to the kernel; it touches no
-    // memory in use.
-    unsafe {
-        libc::malloc_trim(0);
-    }
-}
-
 fn guarded(path: &Path, f: impl FnOnce() -> Result<Scene, String>) -> Result<Scene, SceneError> {
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
     let message = match result {
-        Ok(Ok(scene)) => {
-            release_freed_heap();
-            return Ok(scene);
-        }
+        Ok(Ok(scene)) => return Ok(scene),
         Ok(Err(message)) => message,
         Err(panic) => {
             let what = panic
