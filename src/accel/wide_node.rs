@@ -3,10 +3,11 @@
 //! A CWBVH node (Ylitie et al. 2017) stores its children's boxes as bytes on a per-node
 //! power-of-two grid. Both tests here decode a plane as `p + e·q` (the product is exact, `e`
 //! being a power of two and `q` a byte; the sum is rounded once) and then move it outwards by
-//! a few ulps of the node's coordinates ([`plane_margin`]), so no decoded box is smaller than the geometry it bounds. The slab test then
-//! scales each exit distance by 1 + 2γ₃, Ize's bound on the rounding of `(plane − o)·(1/d)`
-//! ("Robust BVH Ray Traversal", JCGT 2013, §3), so a ray through a box's corner or edge (a
-//! shared vertex of the mesh inside it) enters the box. obvhs's own test, used before, is not
+//! a few ulps of the node's coordinates ([`plane_margin`]), so no decoded box is smaller than
+//! the geometry it bounds. The slab test then scales each exit distance by 1 + 2γ₃ (folded into
+//! the ray's exit reciprocal, [`exit_reciprocal`]), Ize's bound on the rounding of
+//! `(plane − o)·(1/d)` ("Robust BVH Ray Traversal", JCGT 2013, §3), so a ray through a box's
+//! corner or edge (a shared vertex of the mesh inside it) enters the box. obvhs's own test, used before, is not
 //! conservative: it ignores boxes left before t = 10⁻⁴ (a triangle 0.1 mm from a ray's origin in
 //! a scene in metres could not be hit) and rounds its planes to nearest, and rays aimed at the
 //! shared vertices of a closed mesh passed between its leaves.
@@ -81,11 +82,23 @@ fn reciprocal(d: f32) -> f32 {
     (1.0 / (d + 0.0)).clamp(-f32::MAX, f32::MAX)
 }
 
+/// The reciprocal the slab test's exit distances are taken with: [`reciprocal`] scaled by
+/// [`EXIT_SCALE`] once per ray rather than each exit distance at every visit (one dependent
+/// multiplication fewer per node test). `(far − o)·fl(fl(1/d)·s)` rounds four times, as
+/// `fl(fl((far − o)·fl(1/d))·s)` did (subtraction, reciprocal, product, scaling), so Ize's
+/// bound still holds: s = 1 + 2γ₃ exceeds 1/(1 − u)⁴. Clamped like the reciprocal, so a zero
+/// component keeps giving 0·MAX = 0 in its slab's plane, never 0·∞.
+#[inline(always)]
+fn exit_reciprocal(d: f32) -> f32 {
+    (reciprocal(d) * EXIT_SCALE).clamp(-f32::MAX, f32::MAX)
+}
+
 /// The portable node test: every visit decodes the node as [`WideNode::decode`] does and runs
 /// the slab test one child at a time, in the AVX2 test's order of operations.
 pub struct PortableNodes {
     origin: Vec3,
     inv: Vec3,
+    inv_exit: Vec3,
     negative: [bool; 3],
 }
 
@@ -94,6 +107,11 @@ impl PortableNodes {
         PortableNodes {
             origin,
             inv: Vec3::new(reciprocal(dir.x), reciprocal(dir.y), reciprocal(dir.z)),
+            inv_exit: Vec3::new(
+                exit_reciprocal(dir.x),
+                exit_reciprocal(dir.y),
+                exit_reciprocal(dir.z),
+            ),
             negative: [dir.x < 0.0, dir.y < 0.0, dir.z < 0.0],
         }
     }
@@ -113,7 +131,7 @@ impl crate::accel::NodeTest for PortableNodes {
                     (w.lo[a][c], w.hi[a][c])
                 };
                 t_enter = t_enter.max((near - self.origin[a]) * self.inv[a]);
-                t_exit = t_exit.min((far - self.origin[a]) * self.inv[a] * EXIT_SCALE);
+                t_exit = t_exit.min((far - self.origin[a]) * self.inv_exit[a]);
             }
             if t_enter <= t_exit {
                 mask |= extract_byte64(child_bits8, c) << extract_byte64(bit_index8, c);
@@ -128,7 +146,7 @@ pub use x86::*;
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    use super::{plane_margin, reciprocal, WideNode, EXIT_SCALE};
+    use super::{exit_reciprocal, plane_margin, reciprocal, WideNode};
     use glam::Vec3;
     use obvhs::cwbvh::node::CwBvhNode;
     use std::arch::x86_64::*;
@@ -137,6 +155,7 @@ mod x86 {
     pub struct RaySetup {
         origin: [__m256; 3],
         inv: [__m256; 3],
+        inv_exit: [__m256; 3],
         negative: [bool; 3],
     }
 
@@ -153,6 +172,11 @@ mod x86 {
                     _mm256_set1_ps(origin.z),
                 ],
                 inv: [inv(dir.x), inv(dir.y), inv(dir.z)],
+                inv_exit: [
+                    _mm256_set1_ps(exit_reciprocal(dir.x)),
+                    _mm256_set1_ps(exit_reciprocal(dir.y)),
+                    _mm256_set1_ps(exit_reciprocal(dir.z)),
+                ],
                 negative: [dir.x < 0.0, dir.y < 0.0, dir.z < 0.0],
             }
         }
@@ -247,7 +271,6 @@ mod x86 {
     ) -> u32 {
         let mut t_enter = _mm256_setzero_ps();
         let mut t_exit = _mm256_set1_ps(t_max);
-        let exit_scale = _mm256_set1_ps(EXIT_SCALE);
         for a in 0..3 {
             let (near, far) = if r.negative[a] {
                 (hi[a], lo[a])
@@ -258,7 +281,7 @@ mod x86 {
             // thin as a wall keeps its entry before its exit.
             let (o, inv) = (r.origin[a], r.inv[a]);
             t_enter = _mm256_max_ps(t_enter, _mm256_mul_ps(_mm256_sub_ps(near, o), inv));
-            let exit = _mm256_mul_ps(_mm256_mul_ps(_mm256_sub_ps(far, o), inv), exit_scale);
+            let exit = _mm256_mul_ps(_mm256_sub_ps(far, o), r.inv_exit[a]);
             t_exit = _mm256_min_ps(t_exit, exit);
         }
         let entered = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LE_OQ>(t_enter, t_exit));
