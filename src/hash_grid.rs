@@ -8,6 +8,7 @@
 //! Two of those eight cells may share a bucket; each bucket is read once per query, so no
 //! point is ever counted twice (SmallVCM reads a shared bucket twice).
 
+use crate::memory;
 use glam::{IVec3, Vec3};
 
 pub struct HashGrid {
@@ -30,30 +31,38 @@ impl HashGrid {
             .iter()
             .fold(Vec3::splat(f32::INFINITY), |m, p| m.min(*p));
         let buckets = positions.len().max(1);
+        // Every array comes from the last pass's grid where there was one (`memory::reuse`):
+        // megabytes a pass, which as new allocations are fresh pages to fault in and zero.
         let mut grid = HashGrid {
             radius,
             inv_cell,
             min,
-            indices: vec![0; positions.len()],
-            starts: vec![0; buckets + 1],
+            indices: memory::reuse(),
+            starts: memory::reuse(),
             positions,
         };
-        let bucket_of: Vec<u32> = grid
-            .positions
-            .iter()
-            .map(|p| grid.bucket(grid.cell(*p)) as u32)
-            .collect();
+        grid.indices.resize(grid.positions.len(), 0);
+        grid.starts.resize(buckets + 1, 0);
+        let mut bucket_of: Vec<u32> = memory::reuse();
+        bucket_of.extend(
+            grid.positions
+                .iter()
+                .map(|p| grid.bucket(grid.cell(*p)) as u32),
+        );
         for &b in &bucket_of {
             grid.starts[b as usize + 1] += 1;
         }
         for b in 0..buckets {
             grid.starts[b + 1] += grid.starts[b];
         }
-        let mut next = grid.starts.clone();
+        let mut next: Vec<u32> = memory::reuse();
+        next.extend_from_slice(&grid.starts);
         for (i, &b) in bucket_of.iter().enumerate() {
             grid.indices[next[b as usize] as usize] = i as u32;
             next[b as usize] += 1;
         }
+        memory::keep(bucket_of);
+        memory::keep(next);
         grid
     }
 
@@ -130,6 +139,15 @@ impl HashGrid {
                 }
             }
         }
+    }
+}
+
+/// A grid's arrays are kept for the next pass's build (`memory::keep`).
+impl Drop for HashGrid {
+    fn drop(&mut self) {
+        memory::keep(std::mem::take(&mut self.positions));
+        memory::keep(std::mem::take(&mut self.indices));
+        memory::keep(std::mem::take(&mut self.starts));
     }
 }
 

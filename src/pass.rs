@@ -61,46 +61,23 @@ pub struct CameraSample {
 }
 
 /// The light sub-paths' products in index order: path `i` left `items[ends[i−1]..ends[i]]`.
-/// Dropped, it leaves its vector (emptied, its memory kept) for the next pass's light phase on
-/// the same thread (see [`SPARE_ITEMS`]).
+/// Dropped, it leaves its vector (emptied, its memory kept) for the next pass's light phase
+/// ([`crate::memory::keep`]: a pass's items are megabytes, and a new vector
+/// each pass came back from the system as fresh pages, zeroed at their first touch, which cost
+/// `bdpt` 4% of its samples/s on SmallVCM's box at 256²).
 #[derive(Debug, Default)]
-pub struct LightPaths<T: 'static> {
+pub struct LightPaths<T: Send + 'static> {
     pub items: Vec<T>,
     pub ends: Vec<u32>,
 }
 
-thread_local! {
-    /// The last pass's item vector, kept for the next pass on this thread (a session's passes
-    /// run one after another on its thread). A pass's items are megabytes; a new vector each
-    /// pass came back from the system as fresh pages, zeroed at their first touch, which cost
-    /// `bdpt` 4% of its samples/s on SmallVCM's box at 256² once freed memory was returned
-    /// promptly ([`crate::memory`]). Holds one vector of one type: a pass of another
-    /// integrator replaces it.
-    static SPARE_ITEMS: std::cell::RefCell<Option<Box<dyn std::any::Any>>> =
-        const { std::cell::RefCell::new(None) };
-}
-
-/// An empty vector for a pass's items: the spare one if it holds `T`s.
-fn spare_items<T: 'static>() -> Vec<T> {
-    SPARE_ITEMS
-        .with(|s| s.borrow_mut().take())
-        .and_then(|b| b.downcast::<Vec<T>>().ok())
-        .map(|v| *v)
-        .unwrap_or_default()
-}
-
-impl<T: 'static> Drop for LightPaths<T> {
+impl<T: Send + 'static> Drop for LightPaths<T> {
     fn drop(&mut self) {
-        let mut items = std::mem::take(&mut self.items);
-        if items.capacity() > 0 {
-            items.clear();
-            // A thread being torn down has no spare slot any more: the vector is freed.
-            let _ = SPARE_ITEMS.try_with(|s| *s.borrow_mut() = Some(Box::new(items)));
-        }
+        crate::memory::keep(std::mem::take(&mut self.items));
     }
 }
 
-impl<T: 'static> LightPaths<T> {
+impl<T: Send + 'static> LightPaths<T> {
     pub fn path(&self, i: usize) -> &[T] {
         if i >= self.ends.len() {
             return &[];
@@ -228,7 +205,7 @@ impl<'a> LightPhase<'a> {
         // one vector held them twice at the end of the phase (bdpt on SmallVCM's box, 256²:
         // about 16 MB of light vertices a pass, twice).
         let mut out = LightPaths {
-            items: spare_items(),
+            items: crate::memory::reuse(),
             ends: Vec::with_capacity(count),
         };
         let chunk_count = count.div_ceil(CHUNK);
@@ -273,26 +250,21 @@ impl<'a> LightPhase<'a> {
 mod tests {
     use super::*;
 
-    /// A pass's dropped item vector is the next pass's, emptied, on the same thread; a pass
-    /// of another item type gets a new one.
+    /// A pass's dropped item vector is the next pass's, emptied (the store is the process's,
+    /// so the items are of a type no other test keeps).
     #[test]
     fn the_next_pass_reuses_the_last_pass_item_vector() {
+        #[derive(Debug)]
+        struct Item(#[allow(dead_code)] u64);
         let mut paths = LightPaths {
             items: Vec::with_capacity(1000),
             ends: vec![1],
         };
-        paths.items.push(7u64);
+        paths.items.push(Item(7));
         let memory = paths.items.as_ptr();
         drop(paths);
-        let next: Vec<u64> = spare_items();
+        let next: Vec<Item> = crate::memory::reuse();
         assert!(next.is_empty() && next.capacity() >= 1000);
         assert_eq!(next.as_ptr(), memory);
-        // Taken: the slot is empty until the next drop.
-        assert_eq!(spare_items::<u64>().capacity(), 0);
-        drop(LightPaths {
-            items: next,
-            ends: Vec::new(),
-        });
-        assert_eq!(spare_items::<u32>().capacity(), 0);
     }
 }

@@ -296,6 +296,7 @@ impl RenderSession {
                         pass += 1;
                     }
                 }
+                crate::memory::release_kept();
             })
             .map_err(|e| format!("cannot start the session thread: {e}"))?;
         Ok(Run {

@@ -36,6 +36,7 @@ use crate::bsdf::TransportMode;
 use crate::hash_grid::HashGrid;
 use crate::interaction::SurfaceInteraction;
 use crate::kd_tree::KdTree;
+use crate::memory::reuse;
 use crate::pass::{CameraSample, LightPhase};
 use crate::path_vertex::{
     first_diffuse_vertex, trace_light_subpath, MisConstants, Roulette, WalkSettings,
@@ -234,7 +235,8 @@ struct PhotonMap {
 impl PhotonMap {
     fn build(phase: &LightPhase, photons: Vec<Photon>, radius: f32, knn: bool) -> Self {
         phase.build(|| {
-            let positions: Vec<Vec3> = photons.iter().map(|p| p.p).collect();
+            let mut positions: Vec<Vec3> = reuse();
+            positions.extend(photons.iter().map(|p| p.p));
             let (grid, tree) = if knn {
                 (None, Some(KdTree::build(positions)))
             } else {
@@ -247,6 +249,13 @@ impl PhotonMap {
                 radius,
             }
         })
+    }
+}
+
+/// A map's photons are kept for the next pass (`memory::keep`).
+impl Drop for PhotonMap {
+    fn drop(&mut self) {
+        crate::memory::keep(std::mem::take(&mut self.photons));
     }
 }
 
@@ -316,23 +325,31 @@ impl Integrator for PhotonMapper {
         // Which photons each map holds (see the module comment).
         let gather = self.final_gather > 0;
         let separate_caustics = gather || self.caustic_radius > 0.0;
-        let (caustic, global): (Vec<Photon>, Vec<Photon>) = if gather {
-            (
-                shot.items.iter().copied().filter(|p| p.caustic).collect(),
-                std::mem::take(&mut shot.items),
-            )
+        // The maps' vectors are the last pass's where there were some (`memory::reuse`).
+        let mut caustic: Vec<Photon> = if separate_caustics {
+            reuse()
         } else {
+            Vec::new()
+        };
+        let global = if gather {
+            caustic.extend(shot.items.iter().copied().filter(|p| p.caustic));
+            std::mem::take(&mut shot.items)
+        } else {
+            let mut global: Vec<Photon> = reuse();
             let skip_direct = self.direct_by_light_samples;
             let kept = shot
                 .items
                 .iter()
                 .copied()
                 .filter(|p| !(skip_direct && p.length == 1));
-            if separate_caustics {
-                kept.partition(|p| p.caustic)
-            } else {
-                (Vec::new(), kept.collect())
+            for p in kept {
+                if separate_caustics && p.caustic {
+                    caustic.push(p);
+                } else {
+                    global.push(p);
+                }
             }
+            global
         };
         let global = PhotonMap::build(phase, global, radius, knn);
         let caustic =

@@ -189,8 +189,11 @@ impl Integrator for Vcm {
                 }
             });
         })?;
-        let grid =
-            merge.then(|| HashGrid::build(light_paths.items.iter().map(|v| v.p).collect(), radius));
+        let grid = merge.then(|| {
+            let mut positions = crate::memory::reuse();
+            positions.extend(light_paths.items.iter().map(|v| v.p));
+            HashGrid::build(positions, radius)
+        });
         if phase.stopped() {
             return None;
         }
