@@ -81,17 +81,68 @@ impl Camera {
     /// Where a world point projects on the raster, if in front of the camera and inside the
     /// image: what a light-path vertex connects through.
     pub fn raster_position(&self, p: Vec3, size: Vec2) -> Option<Vec2> {
-        let d = p - self.position;
-        let z = d.dot(self.forward);
+        self.projection(size).raster_position(p)
+    }
+
+    /// The camera's projection onto a `size` image, its tangent worked out once: a light-path
+    /// method connects every light vertex of a pass through it, and two `tan` calls a vertex
+    /// were 1–2% of `light`'s time.
+    pub fn projection(&self, size: Vec2) -> Projection {
+        let tan_half = (0.5 * self.yfov).tan();
+        Projection {
+            camera: *self,
+            size,
+            tan_half,
+            image_plane_distance: size.y / (2.0 * tan_half),
+        }
+    }
+}
+
+/// [`Camera::projection`]: the camera and one image size, with the constants they share.
+#[derive(Clone, Copy, Debug)]
+pub struct Projection {
+    pub camera: Camera,
+    pub size: Vec2,
+    tan_half: f32,
+    /// [`Camera::image_plane_distance`].
+    pub image_plane_distance: f32,
+}
+
+impl Projection {
+    /// [`Camera::raster_position`].
+    #[inline(always)]
+    pub fn raster_position(&self, p: Vec3) -> Option<Vec2> {
+        let (camera, size) = (&self.camera, self.size);
+        let d = p - camera.position;
+        let z = d.dot(camera.forward);
         if z <= 0.0 {
             return None;
         }
-        let tan_half = (0.5 * self.yfov).tan();
         let aspect = size.x / size.y;
-        let sx = d.dot(self.right) / (z * tan_half * aspect);
-        let sy = d.dot(self.up) / (z * tan_half);
+        let sx = d.dot(camera.right) / (z * self.tan_half * aspect);
+        let sy = d.dot(camera.up) / (z * self.tan_half);
         let r = Vec2::new((sx + 1.0) * 0.5 * size.x, (1.0 - sy) * 0.5 * size.y);
         (r.x >= 0.0 && r.y >= 0.0 && r.x < size.x && r.y < size.y).then_some(r)
+    }
+
+    /// [`Camera::connect`].
+    #[inline(always)]
+    pub fn connect(&self, p: Vec3) -> Option<CameraConnection> {
+        let raster = self.raster_position(p)?;
+        let d = self.camera.position - p;
+        let distance = d.length();
+        if !(distance > 0.0) {
+            return None;
+        }
+        let to_camera = d / distance;
+        let cos_camera = -to_camera.dot(self.camera.forward);
+        Some(CameraConnection {
+            raster,
+            to_camera,
+            distance,
+            cos_camera,
+            pdf_dir: Camera::pdf_dir(self.image_plane_distance, cos_camera),
+        })
     }
 }
 
@@ -137,21 +188,7 @@ impl Camera {
     /// Joins a world point to the camera: None when it is behind the camera or off the image.
     #[inline]
     pub fn connect(&self, p: Vec3, size: Vec2) -> Option<CameraConnection> {
-        let raster = self.raster_position(p, size)?;
-        let d = self.position - p;
-        let distance = d.length();
-        if !(distance > 0.0) {
-            return None;
-        }
-        let to_camera = d / distance;
-        let cos_camera = -to_camera.dot(self.forward);
-        Some(CameraConnection {
-            raster,
-            to_camera,
-            distance,
-            cos_camera,
-            pdf_dir: Self::pdf_dir(self.image_plane_distance(size), cos_camera),
-        })
+        self.projection(size).connect(p)
     }
 }
 

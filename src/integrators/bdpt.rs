@@ -188,18 +188,26 @@ impl Integrator for Bdpt {
         let walk = self.walk(phase.view, count);
         let layers = &self.layers;
         let light_paths = phase.trace(count, |ctx, store| {
-            trace_light_subpath(ctx.tracer, ctx.sampler, &walk, |tracer, v, si| {
-                store.push(*v);
-                // t = 1: s = length + 1 light vertices joined to the camera.
-                if let Some((raster, c)) = connect_to_camera(tracer, &walk, v, si) {
-                    ctx.splats.splat(0, raster, c.weighted());
-                    if let Some((w, u, len)) = layers.splat_layers(v.length + 1) {
-                        ctx.splats.splat(w, raster, c.weighted());
-                        ctx.splats.splat(u, raster, c.value);
-                        ctx.splats.splat(len, raster, c.weighted());
+            trace_light_subpath(
+                ctx.tracer,
+                ctx.sampler,
+                &walk,
+                // Inlined into the walk's AVX2 build: left out of line by LLVM, this closure
+                // ran the baseline build (19% of `light`'s time, 7% of `bdpt`'s).
+                #[inline(always)]
+                |tracer, v, si| {
+                    store.push(*v);
+                    // t = 1: s = length + 1 light vertices joined to the camera.
+                    if let Some((raster, c)) = connect_to_camera(tracer, &walk, v, si) {
+                        ctx.splats.splat(0, raster, c.weighted());
+                        if let Some((w, u, len)) = layers.splat_layers(v.length + 1) {
+                            ctx.splats.splat(w, raster, c.weighted());
+                            ctx.splats.splat(u, raster, c.value);
+                            ctx.splats.splat(len, raster, c.weighted());
+                        }
                     }
-                }
-            });
+                },
+            );
         })?;
         Some(Box::new(BdptPass {
             bdpt: self,

@@ -54,11 +54,19 @@ impl Integrator for LightTracer {
             mis: MisConstants::new(1, count, false, false, 0.0),
         };
         phase.trace::<()>(count, |ctx, _| {
-            trace_light_subpath(ctx.tracer, ctx.sampler, &walk, |tracer, v, si| {
-                if let Some((raster, c)) = connect_to_camera(tracer, &walk, v, si) {
-                    ctx.splats.splat(0, raster, c.value);
-                }
-            });
+            trace_light_subpath(
+                ctx.tracer,
+                ctx.sampler,
+                &walk,
+                // Inlined into the walk's AVX2 build: left out of line by LLVM, this closure
+                // ran the baseline build (19% of `light`'s time, 7% of `bdpt`'s).
+                #[inline(always)]
+                |tracer, v, si| {
+                    if let Some((raster, c)) = connect_to_camera(tracer, &walk, v, si) {
+                        ctx.splats.splat(0, raster, c.value);
+                    }
+                },
+            );
         })?;
         Some(Box::new(self))
     }
