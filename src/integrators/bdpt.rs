@@ -192,8 +192,7 @@ impl Integrator for Bdpt {
                 ctx.tracer,
                 ctx.sampler,
                 &walk,
-                // Inlined into the walk's AVX2 build: left out of line by LLVM, this closure
-                // ran the baseline build (19% of `light`'s time, 7% of `bdpt`'s).
+                // Inlined, as in `light_tracing.rs` (7% of `bdpt`'s time ran out of line).
                 #[inline(always)]
                 |tracer, v, si| {
                     store.push(*v);

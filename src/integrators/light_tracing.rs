@@ -59,7 +59,7 @@ impl Integrator for LightTracer {
                 ctx.sampler,
                 &walk,
                 // Inlined into the walk's AVX2 build: left out of line by LLVM, this closure
-                // ran the baseline build (19% of `light`'s time, 7% of `bdpt`'s).
+                // ran the baseline build (19% of `light`'s time).
                 #[inline(always)]
                 |tracer, v, si| {
                     if let Some((raster, c)) = connect_to_camera(tracer, &walk, v, si) {
