@@ -48,7 +48,7 @@ impl<'a> Tracer<'a> {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     pub fn intersect(&mut self, origin: Vec3, dir: Vec3, skip: u32) -> Option<Hit> {
         self.counts.closest += 1;
         if let Some(log) = &mut self.log {
@@ -73,7 +73,7 @@ impl<'a> Tracer<'a> {
     }
 
     /// True if the segment from `from` to `to` is blocked; the two triangles are skipped.
-    #[inline]
+    #[inline(always)]
     pub fn occluded(&mut self, from: Vec3, to: Vec3, skip_from: u32, skip_to: u32) -> bool {
         self.counts.shadow += 1;
         // Parametric on the unnormalised direction: t = 1 is the end point (pbrt-v4's SpawnRayTo),
