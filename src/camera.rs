@@ -81,26 +81,15 @@ impl Camera {
     /// Where a world point projects on the raster, if in front of the camera and inside the
     /// image: what a light-path vertex connects through.
     pub fn raster_position(&self, p: Vec3, size: Vec2) -> Option<Vec2> {
-        self.projection(size).raster_position(p)
-    }
-
-    /// The camera's projection onto a `size` image, its tangent worked out once: a light-path
-    /// method connects every light vertex of a pass through it, and two `tan` calls a vertex
-    /// were 1–2% of `light`'s time.
-    pub fn projection(&self, size: Vec2) -> Projection {
-        let tan_half = (0.5 * self.yfov).tan();
-        Projection {
-            camera: *self,
-            size,
-            tan_half,
-            image_plane_distance: size.y / (2.0 * tan_half),
-        }
+        CameraView::new(*self, size).raster_position(p)
     }
 }
 
-/// [`Camera::projection`]: the camera and one image size, with the constants they share.
+/// The camera and one image size, with the constants they share worked out once: what the
+/// light-path methods join every light vertex of a pass through (two `tan` calls a vertex were
+/// 1–2% of `light`'s time).
 #[derive(Clone, Copy, Debug)]
-pub struct Projection {
+pub struct CameraView {
     pub camera: Camera,
     pub size: Vec2,
     tan_half: f32,
@@ -108,7 +97,17 @@ pub struct Projection {
     pub image_plane_distance: f32,
 }
 
-impl Projection {
+impl CameraView {
+    pub fn new(camera: Camera, size: Vec2) -> Self {
+        let tan_half = (0.5 * camera.yfov).tan();
+        CameraView {
+            camera,
+            size,
+            tan_half,
+            image_plane_distance: size.y / (2.0 * tan_half),
+        }
+    }
+
     /// [`Camera::raster_position`].
     #[inline(always)]
     pub fn raster_position(&self, p: Vec3) -> Option<Vec2> {
@@ -166,7 +165,7 @@ impl Camera {
     /// h / (2 tan(yfov/2)) (square pixels; SmallVCM's `mImagePlaneDist`).
     #[inline]
     pub fn image_plane_distance(&self, size: Vec2) -> f32 {
-        size.y / (2.0 * (0.5 * self.yfov).tan())
+        CameraView::new(*self, size).image_plane_distance
     }
 
     /// Solid-angle density of a camera ray at angle θ to the axis when its raster position is
@@ -188,7 +187,7 @@ impl Camera {
     /// Joins a world point to the camera: None when it is behind the camera or off the image.
     #[inline]
     pub fn connect(&self, p: Vec3, size: Vec2) -> Option<CameraConnection> {
-        self.projection(size).connect(p)
+        CameraView::new(*self, size).connect(p)
     }
 }
 

@@ -88,6 +88,7 @@ pub fn keep<T: Send + 'static>(v: Vec<T>) {
 /// Frees every kept vector: a session calls it when it ends, so what its passes left does not
 /// outlive it (a viewer switching from `vcm` to `mis` would otherwise keep the light vertices).
 pub fn release_kept() {
+    // Taken under the lock, freed after it (the guard is a temporary of this statement).
     let vectors = std::mem::take(&mut kept().vectors);
     drop(vectors);
 }

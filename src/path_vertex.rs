@@ -30,7 +30,7 @@
 
 use crate::accel::NO_TRIANGLE;
 use crate::bsdf::TransportMode;
-use crate::camera::{Camera, Projection};
+use crate::camera::Camera;
 use crate::interaction::SurfaceInteraction;
 use crate::light::{pdf_le, sample_le, sample_li, EmissionSample};
 use crate::math::luminance;
@@ -177,27 +177,9 @@ pub enum Roulette {
     Reflectance,
 }
 
-/// The camera as the light-path methods see it: its pinhole and the image's unit-pixel plane.
-#[derive(Clone, Copy, Debug)]
-pub struct CameraView {
-    pub camera: Camera,
-    pub size: Vec2,
-    pub image_plane_distance: f32,
-    pub projection: Projection,
-}
-
-impl CameraView {
-    pub fn new(camera: Camera, width: u32, height: u32) -> Self {
-        let size = Vec2::new(width as f32, height as f32);
-        let projection = camera.projection(size);
-        CameraView {
-            camera,
-            size,
-            image_plane_distance: projection.image_plane_distance,
-            projection,
-        }
-    }
-}
+/// The camera as the light-path methods see it: its pinhole and the image's unit-pixel plane
+/// ([`crate::camera::CameraView`]).
+pub use crate::camera::CameraView;
 
 /// Starts a light sub-path: an emitted ray, and its MIS quantities partially (eqs. 31–33;
 /// the hit completes them).
@@ -440,7 +422,7 @@ pub fn connect_to_camera(
     si: &SurfaceInteraction,
 ) -> Option<(Vec2, Contribution)> {
     let (view, mis) = (&walk.view, &walk.mis);
-    let c = view.projection.connect(v.p)?;
+    let c = view.connect(v.p)?;
     if !(c.pdf_dir > 0.0) {
         return None;
     }

@@ -38,7 +38,10 @@ impl<'a> PassContext<'a> {
     ) -> LightPhase<'a> {
         LightPhase {
             scene: self.scene,
-            view: CameraView::new(self.camera, film.width, film.height),
+            view: CameraView::new(
+                self.camera,
+                Vec2::new(film.width as f32, film.height as f32),
+            ),
             width: film.width,
             height: film.height,
             pass,

@@ -7,10 +7,10 @@
 //! the geometry it bounds. The slab test then scales each exit distance by 1 + 2γ₃ (folded into
 //! the ray's exit reciprocal, [`exit_reciprocal`]), Ize's bound on the rounding of
 //! `(plane − o)·(1/d)` ("Robust BVH Ray Traversal", JCGT 2013, §3), so a ray through a box's
-//! corner or edge (a shared vertex of the mesh inside it) enters the box. obvhs's own test, used before, is not
-//! conservative: it ignores boxes left before t = 10⁻⁴ (a triangle 0.1 mm from a ray's origin in
-//! a scene in metres could not be hit) and rounds its planes to nearest, and rays aimed at the
-//! shared vertices of a closed mesh passed between its leaves.
+//! corner or edge (a shared vertex of the mesh inside it) enters the box. obvhs's own test,
+//! used before, is not conservative: it ignores boxes left before t = 10⁻⁴ (a triangle 0.1 mm
+//! from a ray's origin in a scene in metres could not be hit) and rounds its planes to nearest,
+//! and rays aimed at the shared vertices of a closed mesh passed between its leaves.
 //!
 //! [`WideNode`] keeps the decoded planes of every node while the tree is small enough to stay
 //! in cache: the AVX2 test then costs six subtractions, six multiplications and the slab
