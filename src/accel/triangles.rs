@@ -74,19 +74,17 @@ impl ShearedRay {
     pub fn new(origin: Vec3, dir: Vec3) -> Self {
         let a = dir.abs();
         // The paper's winding swap (kx and ky exchanged where d[kz] < 0) matters only for
-        // back-face culling: both faces count here. Written out, not indexed, so no bounds
-        // checks are left in the query.
-        let k = if a.x >= a.y && a.x >= a.z {
-            [1, 2, 0]
-        } else if a.y >= a.z {
-            [2, 0, 1]
-        } else {
-            [0, 1, 2]
-        };
-        let permute = |v: Vec3| match k[2] {
-            0 => [v.y, v.z, v.x],
-            1 => [v.z, v.x, v.y],
-            _ => [v.x, v.y, v.z],
+        // back-face culling: both faces count here. kz comes from arithmetic and the
+        // permutation from indexing, not from branches: a new ray's dominant axis is a coin
+        // toss for the branch predictor. Tables of four, so `& 3` leaves no bounds checks.
+        let x_largest = a.x >= a.y && a.x >= a.z;
+        let kz = (!x_largest) as usize * (1 + (a.y < a.z) as usize);
+        const NEXT: [usize; 4] = [1, 2, 0, 0];
+        let kx = NEXT[kz & 3];
+        let k = [kx, NEXT[kx & 3], kz];
+        let permute = |v: Vec3| {
+            let v = [v.x, v.y, v.z, 0.0];
+            [v[k[0] & 3], v[k[1] & 3], v[k[2] & 3]]
         };
         let d = permute(dir);
         ShearedRay {
@@ -426,7 +424,12 @@ pub mod x86 {
         skip: [u32; 2],
     ) -> Option<LaneHit> {
         let (mask, t, u, v) = hits(b, r, t_max);
-        let mask = mask & lanes & !(lanes_of(b, skip[0]) | lanes_of(b, skip[1]));
+        // The skipped triangles' lanes are looked up only for blocks with a hit (few).
+        let mask = mask & lanes;
+        if mask == 0 {
+            return None;
+        }
+        let mask = mask & !(lanes_of(b, skip[0]) | lanes_of(b, skip[1]));
         if mask == 0 {
             return None;
         }

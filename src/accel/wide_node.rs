@@ -31,9 +31,9 @@ const EXIT_SCALE: f32 = 1.0 + 2.0 * GAMMA3;
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(32))]
 pub struct WideNode {
-    /// Per axis, the eight children's low and high planes.
-    lo: [[f32; 8]; 3],
-    hi: [[f32; 8]; 3],
+    /// The eight children's planes: row 2a their low planes on axis a, row 2a + 1 their high
+    /// ones, so a ray picks its near and far rows by index ([`near_rows`]), not by a branch.
+    planes: [[f32; 8]; 6],
 }
 
 impl WideNode {
@@ -43,18 +43,31 @@ impl WideNode {
         let q_lo = [n.child_min_x, n.child_min_y, n.child_min_z];
         let q_hi = [n.child_max_x, n.child_max_y, n.child_max_z];
         let mut w = WideNode {
-            lo: [[0.0; 8]; 3],
-            hi: [[0.0; 8]; 3],
+            planes: [[0.0; 8]; 6],
         };
         for a in 0..3 {
             let margin = plane_margin(p[a], e[a]);
             for c in 0..8 {
-                w.lo[a][c] = (p[a] + e[a] * q_lo[a][c] as f32) - margin;
-                w.hi[a][c] = (p[a] + e[a] * q_hi[a][c] as f32) + margin;
+                w.planes[2 * a][c] = (p[a] + e[a] * q_lo[a][c] as f32) - margin;
+                w.planes[2 * a + 1][c] = (p[a] + e[a] * q_hi[a][c] as f32) + margin;
             }
         }
         w
     }
+}
+
+/// The rows of [`WideNode::planes`] a ray enters the children's slabs through, one per axis:
+/// the low plane (row 2a) where the direction's component is non-negative, the high one (row
+/// 2a + 1) where it is negative; its exit rows are these with the low bit flipped. Chosen once
+/// per ray, so a visit loads its near and far planes by index rather than branching on the
+/// ray's three signs, branches the processor mispredicts at a new ray's first visits.
+#[inline(always)]
+fn near_rows(negative: [bool; 3]) -> [usize; 3] {
+    [
+        negative[0] as usize,
+        2 + negative[1] as usize,
+        4 + negative[2] as usize,
+    ]
 }
 
 /// How far a node's decoded planes move outwards, relative to the largest coordinate magnitude
@@ -124,12 +137,8 @@ impl crate::accel::NodeTest for PortableNodes {
         let mut mask = 0;
         for c in 0..8 {
             let (mut t_enter, mut t_exit) = (0.0f32, t_max);
-            for a in 0..3 {
-                let (near, far) = if self.negative[a] {
-                    (w.hi[a][c], w.lo[a][c])
-                } else {
-                    (w.lo[a][c], w.hi[a][c])
-                };
+            for (a, &near_row) in near_rows(self.negative).iter().enumerate() {
+                let (near, far) = (w.planes[near_row][c], w.planes[near_row ^ 1][c]);
                 t_enter = t_enter.max((near - self.origin[a]) * self.inv[a]);
                 t_exit = t_exit.min((far - self.origin[a]) * self.inv_exit[a]);
             }
@@ -146,7 +155,7 @@ pub use x86::*;
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    use super::{exit_reciprocal, plane_margin, reciprocal, WideNode};
+    use super::{exit_reciprocal, near_rows, plane_margin, reciprocal, WideNode};
     use glam::Vec3;
     use obvhs::cwbvh::node::CwBvhNode;
     use std::arch::x86_64::*;
@@ -157,6 +166,8 @@ mod x86 {
         inv: [__m256; 3],
         inv_exit: [__m256; 3],
         negative: [bool; 3],
+        /// [`near_rows`] of the direction.
+        near: [usize; 3],
     }
 
     impl RaySetup {
@@ -178,6 +189,7 @@ mod x86 {
                     _mm256_set1_ps(exit_reciprocal(dir.z)),
                 ],
                 negative: [dir.x < 0.0, dir.y < 0.0, dir.z < 0.0],
+                near: near_rows([dir.x < 0.0, dir.y < 0.0, dir.z < 0.0]),
             }
         }
     }
@@ -208,25 +220,39 @@ mod x86 {
             unsafe {
                 // No closures here: one that is not inlined turns each intrinsic in it into a
                 // call.
-                let (lo, hi) = match self.wide.get(index) {
-                    // WideNode is 32-byte aligned and each row is eight f32s.
+                let r = &self.ray;
+                let (near, far) = match self.wide.get(index) {
                     Some(w) => (
+                        [row(w, r.near[0]), row(w, r.near[1]), row(w, r.near[2])],
                         [
-                            _mm256_load_ps(w.lo[0].as_ptr()),
-                            _mm256_load_ps(w.lo[1].as_ptr()),
-                            _mm256_load_ps(w.lo[2].as_ptr()),
-                        ],
-                        [
-                            _mm256_load_ps(w.hi[0].as_ptr()),
-                            _mm256_load_ps(w.hi[1].as_ptr()),
-                            _mm256_load_ps(w.hi[2].as_ptr()),
+                            row(w, r.near[0] ^ 1),
+                            row(w, r.near[1] ^ 1),
+                            row(w, r.near[2] ^ 1),
                         ],
                     ),
-                    None => decode(node),
+                    None => {
+                        let (lo, hi) = decode(node);
+                        let mut near_far = (lo, hi);
+                        for a in 0..3 {
+                            if r.negative[a] {
+                                near_far.0[a] = hi[a];
+                                near_far.1[a] = lo[a];
+                            }
+                        }
+                        near_far
+                    }
                 };
-                hit_mask(lo, hi, node, &self.ray, t_max, oct_inv4)
+                hit_mask(near, far, node, r, t_max, oct_inv4)
             }
         }
+    }
+
+    /// Row `i` of a node's decoded planes; `i` is below 6 (a row of [`near_rows`] or its
+    /// partner), so it is read unchecked. WideNode is 32-byte aligned and each row is eight
+    /// f32s.
+    #[inline(always)]
+    unsafe fn row(w: &WideNode, i: usize) -> __m256 {
+        _mm256_load_ps(w.planes.get_unchecked(i).as_ptr())
     }
 
     /// [`WideNode::decode`] with AVX2: the same products, sums and margins.
@@ -254,16 +280,16 @@ mod x86 {
         ))
     }
 
-    /// The CWBVH hit mask of a node with planes `lo` and `hi` (obvhs's encoding: internal
-    /// children in the top byte, leaf primitives in the low 24 bits) for boxes entered within
-    /// (0, t_max).
+    /// The CWBVH hit mask of a node whose children's slabs the ray enters through the planes
+    /// `near` and leaves through `far` (obvhs's encoding: internal children in the top byte,
+    /// leaf primitives in the low 24 bits) for boxes entered within (0, t_max).
     ///
     /// # Safety
     /// The processor must have AVX2 and FMA.
     #[inline(always)]
     unsafe fn hit_mask(
-        lo: [__m256; 3],
-        hi: [__m256; 3],
+        near: [__m256; 3],
+        far: [__m256; 3],
         node: &CwBvhNode,
         r: &RaySetup,
         t_max: f32,
@@ -272,16 +298,11 @@ mod x86 {
         let mut t_enter = _mm256_setzero_ps();
         let mut t_exit = _mm256_set1_ps(t_max);
         for a in 0..3 {
-            let (near, far) = if r.negative[a] {
-                (hi[a], lo[a])
-            } else {
-                (lo[a], hi[a])
-            };
             // (plane − o)·(1/d): subtraction then product, both monotonic, so a box
             // thin as a wall keeps its entry before its exit.
             let (o, inv) = (r.origin[a], r.inv[a]);
-            t_enter = _mm256_max_ps(t_enter, _mm256_mul_ps(_mm256_sub_ps(near, o), inv));
-            let exit = _mm256_mul_ps(_mm256_sub_ps(far, o), r.inv_exit[a]);
+            t_enter = _mm256_max_ps(t_enter, _mm256_mul_ps(_mm256_sub_ps(near[a], o), inv));
+            let exit = _mm256_mul_ps(_mm256_sub_ps(far[a], o), r.inv_exit[a]);
             t_exit = _mm256_min_ps(t_exit, exit);
         }
         let entered = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LE_OQ>(t_enter, t_exit));
