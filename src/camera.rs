@@ -77,12 +77,6 @@ impl Camera {
             corner: self.forward - self.right * (tan_half * aspect) + self.up * tan_half,
         }
     }
-
-    /// Where a world point projects on the raster, if in front of the camera and inside the
-    /// image: what a light-path vertex connects through.
-    pub fn raster_position(&self, p: Vec3, size: Vec2) -> Option<Vec2> {
-        CameraView::new(*self, size).raster_position(p)
-    }
 }
 
 /// The camera and one image size, with the constants they share worked out once: what the
@@ -93,7 +87,8 @@ pub struct CameraView {
     pub camera: Camera,
     pub size: Vec2,
     tan_half: f32,
-    /// [`Camera::image_plane_distance`].
+    /// The distance of an image plane on which every pixel of the image has unit area:
+    /// h / (2 tan(yfov/2)) (square pixels; SmallVCM's `mImagePlaneDist`).
     pub image_plane_distance: f32,
 }
 
@@ -108,7 +103,8 @@ impl CameraView {
         }
     }
 
-    /// [`Camera::raster_position`].
+    /// Where a world point projects on the raster, if in front of the camera and inside the
+    /// image: what a light-path vertex connects through.
     #[inline(always)]
     pub fn raster_position(&self, p: Vec3) -> Option<Vec2> {
         let (camera, size) = (&self.camera, self.size);
@@ -124,7 +120,7 @@ impl CameraView {
         (r.x >= 0.0 && r.y >= 0.0 && r.x < size.x && r.y < size.y).then_some(r)
     }
 
-    /// [`Camera::connect`].
+    /// Joins a world point to the camera: None when it is behind the camera or off the image.
     #[inline(always)]
     pub fn connect(&self, p: Vec3) -> Option<CameraConnection> {
         let raster = self.raster_position(p)?;
@@ -161,13 +157,6 @@ pub struct CameraConnection {
 }
 
 impl Camera {
-    /// The distance of an image plane on which every pixel of a `size` image has unit area:
-    /// h / (2 tan(yfov/2)) (square pixels; SmallVCM's `mImagePlaneDist`).
-    #[inline]
-    pub fn image_plane_distance(&self, size: Vec2) -> f32 {
-        CameraView::new(*self, size).image_plane_distance
-    }
-
     /// Solid-angle density of a camera ray at angle θ to the axis when its raster position is
     /// uniform over a pixel: on the unit-pixel image plane at distance d the point is at
     /// distance d/cos θ and the plane is tilted by θ, so p(ω) = (d/cos θ)² / cos θ = d²/cos³θ.
@@ -182,12 +171,6 @@ impl Camera {
         } else {
             d * d / (cos_camera * cos_camera * cos_camera)
         }
-    }
-
-    /// Joins a world point to the camera: None when it is behind the camera or off the image.
-    #[inline]
-    pub fn connect(&self, p: Vec3, size: Vec2) -> Option<CameraConnection> {
-        CameraView::new(*self, size).connect(p)
     }
 }
 
@@ -223,9 +206,11 @@ mod tests {
         assert!((top.y.atan2(-top.z) - 0.343).abs() < 1e-4);
         for r in [Vec2::new(10.5, 20.25), Vec2::new(300.0, 150.0)] {
             let p = cam.position + cam.direction(r, size) * 2.7;
-            assert!((cam.raster_position(p, size).unwrap() - r).length() < 1e-3);
+            let view = CameraView::new(cam, size);
+            assert!((view.raster_position(p).unwrap() - r).length() < 1e-3);
         }
-        assert!(cam.raster_position(cam.position + Vec3::Z, size).is_none());
+        let view = CameraView::new(cam, size);
+        assert!(view.raster_position(cam.position + Vec3::Z).is_none());
     }
 
     /// The per-pixel direction density is right: with raster positions uniform over the whole
@@ -235,7 +220,8 @@ mod tests {
     fn per_pixel_direction_density_matches_the_image_solid_angle() {
         let cam = Camera::look_at(Vec3::ZERO, -Vec3::Z, Vec3::Y, 0.9);
         let size = Vec2::new(40.0, 30.0);
-        let d = cam.image_plane_distance(size);
+        let view = CameraView::new(cam, size);
+        let d = view.image_plane_distance;
         let rays = cam.raster_to_rays(size);
         let mut rng = crate::sampler::Pcg32::new(3, 3);
         let n = 200_000;
@@ -255,7 +241,7 @@ mod tests {
         );
         // A connection finds the pixel the point projects to, and the way back to the pinhole.
         let p = Vec3::new(0.3, -0.2, -2.0);
-        let c = cam.connect(p, size).unwrap();
+        let c = view.connect(p).unwrap();
         assert!((p + c.to_camera * c.distance - cam.position).length() < 1e-5);
         let back = rays.direction(c.raster);
         assert!((back + c.to_camera).length() < 1e-5);

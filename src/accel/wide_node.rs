@@ -112,7 +112,8 @@ pub struct PortableNodes {
     origin: Vec3,
     inv: Vec3,
     inv_exit: Vec3,
-    negative: [bool; 3],
+    /// [`near_rows`] of the direction.
+    near: [usize; 3],
 }
 
 impl PortableNodes {
@@ -125,7 +126,7 @@ impl PortableNodes {
                 exit_reciprocal(dir.y),
                 exit_reciprocal(dir.z),
             ),
-            negative: [dir.x < 0.0, dir.y < 0.0, dir.z < 0.0],
+            near: near_rows([dir.x < 0.0, dir.y < 0.0, dir.z < 0.0]),
         }
     }
 }
@@ -137,7 +138,7 @@ impl crate::accel::NodeTest for PortableNodes {
         let mut mask = 0;
         for c in 0..8 {
             let (mut t_enter, mut t_exit) = (0.0f32, t_max);
-            for (a, &near_row) in near_rows(self.negative).iter().enumerate() {
+            for (a, &near_row) in self.near.iter().enumerate() {
                 let (near, far) = (w.planes[near_row][c], w.planes[near_row ^ 1][c]);
                 t_enter = t_enter.max((near - self.origin[a]) * self.inv[a]);
                 t_exit = t_exit.min((far - self.origin[a]) * self.inv_exit[a]);
@@ -165,7 +166,6 @@ mod x86 {
         origin: [__m256; 3],
         inv: [__m256; 3],
         inv_exit: [__m256; 3],
-        negative: [bool; 3],
         /// [`near_rows`] of the direction.
         near: [usize; 3],
     }
@@ -188,7 +188,6 @@ mod x86 {
                     _mm256_set1_ps(exit_reciprocal(dir.y)),
                     _mm256_set1_ps(exit_reciprocal(dir.z)),
                 ],
-                negative: [dir.x < 0.0, dir.y < 0.0, dir.z < 0.0],
                 near: near_rows([dir.x < 0.0, dir.y < 0.0, dir.z < 0.0]),
             }
         }
@@ -234,7 +233,8 @@ mod x86 {
                         let (lo, hi) = decode(node);
                         let mut near_far = (lo, hi);
                         for a in 0..3 {
-                            if r.negative[a] {
+                            // The high plane is near where the direction is negative.
+                            if r.near[a] & 1 == 1 {
                                 near_far.0[a] = hi[a];
                                 near_far.1[a] = lo[a];
                             }
