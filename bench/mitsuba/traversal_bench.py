@@ -18,16 +18,18 @@ the hits is printed as a last JSON line.
 
 Timed: `scene.ray_intersect_preliminary` (the traversal alone: t, primitive, shape; the
 full `ray_intersect` would add the surface interaction) and `scene.ray_test` on one
-wavefront of all the rays in `llvm_ad_rgb` (Embree's packet queries), and a Python loop of
-per-ray calls in `scalar_rgb` (Embree's single-ray queries with the Python loop and call
-around each: a lower bound on Embree's own single-ray rate; `ray_intersect_preliminary` also
-allocates its result object, `ray_test` returns a bool). Rays/s per wall second and per CPU
-second of the process (the machine may be shared).
+wavefront of all the rays in `llvm_ad_rgb` (Embree's packet queries), and Embree's
+single-ray queries `rtcIntersect1` / `rtcOccluded1` on every ray from a C++ loop
+(embree_single_ray.cpp: the same libembree3.so, build quality and per-ray calls as
+`scalar_rgb`, without Python around each call; answered as `embree_1`). Rays/s per wall
+second and per CPU second (the machine may be shared). The agreement line also compares the
+single-ray answers with the packets'.
 """
 
 import argparse
 import json
 import os
+import subprocess
 import sys
 import time
 
@@ -95,39 +97,56 @@ class Llvm:
         return out
 
 
-class Scalar:
-    """Per-ray calls from Python in scalar_rgb, on the first `count` rays of each kind."""
+class SingleRay:
+    """Embree's single-ray queries (`rtcIntersect1`, `rtcOccluded1`) called from a C++ loop
+    (embree_single_ray.cpp): the library, build settings and per-ray calls of Mitsuba's
+    scalar_rgb, without Python around each ray. Compiled here against Mitsuba's wheel."""
 
-    def __init__(self, ply, f, threads, count):
-        self.mi, self.dr, _ = _set_variant("scalar_rgb", threads)
-        mi = self.mi
-        self.scene = mi.load_dict({"type": "scene", "mesh": {"type": "ply", "filename": ply,
-                                                             "face_normals": True}})
-        self.rays = {}
-        for name, sel in (("closest", ~f["shadow"]), ("shadow", f["shadow"])):
-            rays = []
-            for r in f["rays"][sel][:count]:
-                ray = mi.Ray3f(mi.Point3f(*map(float, r[:3])), mi.Vector3f(*map(float, r[3:6])))
-                ray.maxt = float(r[6])
-                rays.append(ray)
-            self.rays[name] = rays
+    def __init__(self, d, f):
+        import mitsuba
+        wheel = os.path.dirname(os.path.abspath(mitsuba.__file__))
+        source = os.path.join(os.path.dirname(os.path.abspath(__file__)), "embree_single_ray.cpp")
+        exe = os.path.join(d, "embree_single_ray")
+        cc = os.environ.get("CXX", "c++")
+        cmd = [cc, "-O2", "-o", exe, source, "-I", os.path.join(wheel, "include"), "-L", wheel,
+               "-lembree3", "-Wl,-rpath," + wheel, "-lm"]
+        built = subprocess.run(cmd, capture_output=True, text=True)
+        if built.returncode != 0:
+            raise SystemExit(f"cannot build {source} ({' '.join(cmd)}):\n{built.stderr}")
+        tris, rays = os.path.join(d, "embree_triangles.f32"), os.path.join(d, "embree_rays.f32")
+        f["triangles"].astype("<f4").tofile(tris)
+        f["rays"].astype("<f4").tofile(rays)
+        self.hits = os.path.join(d, "embree_hits.bin")
+        self.proc = subprocess.Popen([exe, tris, rays, self.hits], stdin=subprocess.PIPE,
+                                     stdout=subprocess.PIPE, text=True)
+        ready = self._answer()
+        if not ready.get("ready"):
+            raise SystemExit(f"{exe} did not start: {ready}")
+        self.count = len(f["rays"])
+
+    def _answer(self):
+        line = self.proc.stdout.readline()
+        if not line:
+            raise SystemExit(f"embree_single_ray stopped ({self.proc.wait()})")
+        return json.loads(line)
 
     def run(self):
-        s = self.scene
-        queries = {"closest": s.ray_intersect_preliminary, "shadow": s.ray_test}
-        out = {}
-        for name, rays in self.rays.items():
-            q = queries[name]
-            wall, cpu = clock(lambda: [q(r) for r in rays])
-            n = len(rays)
-            out[name] = {"rays": n, "per_s": n / wall, "per_cpu_s": n / max(cpu, 1e-9)}
+        self.proc.stdin.write("run\n")
+        self.proc.stdin.flush()
+        out = self._answer()
+        out.pop("hits", None)
         return out
 
-    def answers(self):
-        """Hit or miss of every ray this variant times (to check it agrees with llvm's)."""
-        return {"closest": np.array([self.scene.ray_intersect_preliminary(r).is_valid()
-                                     for r in self.rays["closest"]]),
-                "shadow": np.array([self.scene.ray_test(r) for r in self.rays["shadow"]])}
+    def answers(self, shadow):
+        """t (inf: miss; shadow rays 0 when occluded) and triangle of every ray, in file order."""
+        raw = np.fromfile(self.hits, dtype="<u4")
+        t = raw[:self.count].view("<f4")
+        tri = raw[self.count:]
+        return {"closest_t": t[~shadow], "closest_tri": tri[~shadow], "shadow": t[shadow] == 0}
+
+    def close(self):
+        self.proc.stdin.close()
+        self.proc.wait()
 
 
 def barycentric_margin(tris, idx, o, d, t):
@@ -146,7 +165,7 @@ EDGE = 1e-4  # barycentric margin below which a hit counts as at an edge or vert
 REL_T = 1e-4
 
 
-def agreement(llvm, f, scalar=None):
+def agreement(llvm, f, single=None):
     """How often Embree (llvm wavefront) and bidirlab agree, with the disagreements sorted."""
     rays, skip, tris = f["rays"], f["skip"], f["triangles"]
     res = {}
@@ -193,7 +212,8 @@ def agreement(llvm, f, scalar=None):
             {"class": "edge" if at_edge[i] else "precision" if precision[i] else "other",
              "ray": r[i].tolist(), "skip": sk[i].tolist(), "ours": [float(t_o[i]), int(prim_o[i])],
              "theirs": [float(t_m[i]), int(prim_m[i])], "margin": float(margin[i])}
-            for i in np.flatnonzero(wrong & ~self_hit)[:3]],
+            # the unexplained first
+            for i in np.concatenate([np.flatnonzero(other), np.flatnonzero(wrong & ~self_hit & ~other)])[:3]],
     }
     # shadow rays: occluded or not; where they differ, what Embree's closest hit before t_max is
     sel = f["shadow"]
@@ -221,13 +241,17 @@ def agreement(llvm, f, scalar=None):
             {"class": "edge" if at_edge[i] else "other",
              "ray": r[i].tolist(), "skip": sk[i].tolist(), "ours_occluded": bool(occ_o[i]),
              "embree_blocker": [float(t_b[i]), int(prim_b[i])], "margin": float(margin[i])}
-            for i in np.flatnonzero(wrong & ~self_hit)[:3]],
+            for i in np.concatenate([np.flatnonzero(other), np.flatnonzero(wrong & ~self_hit & ~other)])[:3]],
     }
-    if scalar is not None:  # scalar_rgb (single-ray Embree) against llvm (packets), same rays
-        a = scalar.answers()
-        res["scalar_matches_llvm"] = {
-            "closest": float((a["closest"] == hit_m[:len(a["closest"])]).mean()),
-            "shadow": float((a["shadow"] == occ_m[:len(a["shadow"])]).mean()),
+    if single is not None:  # Embree's single-ray queries against its packets, same rays
+        a = single.answers(f["shadow"])
+        hit_1 = np.isfinite(a["closest_t"])
+        both_1 = hit_1 & hit_m
+        res["single_ray_matches_llvm"] = {
+            "closest_hit_miss": float((hit_1 == hit_m).mean()),
+            "closest_triangle_of_both_hit": float((a["closest_tri"][both_1] == prim_m[both_1]).mean())
+            if both_1.any() else 1.0,
+            "shadow": float((a["shadow"] == occ_m).mean()),
         }
     return res
 
@@ -250,8 +274,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("dir", help="folder with the .npy files bidirlab wrote")
     ap.add_argument("--threads", type=int, default=1, help="drjit.set_thread_count (1: the calling thread only)")
-    ap.add_argument("--scalar-rays", type=int, default=100_000,
-                    help="rays of each kind timed per ray in scalar_rgb (0: skip scalar_rgb)")
+    ap.add_argument("--no-single-ray", action="store_true",
+                    help="skip Embree's single-ray queries (embree_single_ray.cpp, built with $CXX or c++)")
     args = ap.parse_args()
     _setup_llvm_env()  # before drjit is imported
     f = load(args.dir)
@@ -259,9 +283,8 @@ def main():
     tris = f["triangles"]
     _write_ply(ply, tris.reshape(-1, 3), np.arange(3 * len(tris), dtype=np.uint32).reshape(-1, 3))
     variants = {}
-    if args.scalar_rays > 0:
-        variants["scalar_rgb"] = Scalar(ply, f, args.threads, args.scalar_rays)
     llvm = variants["llvm_ad_rgb"] = Llvm(ply, f, args.threads)
+    single = None if args.no_single_ray else SingleRay(args.dir, f)
     # untimed: traces and compiles the kernels (later runs find them in Dr.Jit's cache)
     warm = {name: clock(getattr(llvm, name))[0] for name in ("closest", "shadow")}
     emit({"ready": True, "threads": llvm.dr.thread_count(), "warmup_s": warm})
@@ -270,11 +293,13 @@ def main():
             continue
         out = {}
         for name, v in variants.items():
-            v.mi.set_variant(name)
             out[name] = v.run()
+        if single is not None:
+            out["embree_1"] = single.run()
         emit(out)
-    llvm.mi.set_variant("llvm_ad_rgb")
-    res = agreement(llvm, f, variants.get("scalar_rgb"))
+    res = agreement(llvm, f, single)
+    if single is not None:
+        single.close()
     emit({"agreement": res})
 
 

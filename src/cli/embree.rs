@@ -16,8 +16,6 @@ use std::sync::Arc;
 /// The recorded rays: `mis` (the bench's depth, 8 segments) on passes of a square image.
 const RAY_IMAGE: u32 = 128;
 const RAY_PASSES: u64 = 8;
-/// Rays of each kind that scalar_rgb traces one Python call at a time.
-const SCALAR_RAYS: usize = 100_000;
 
 /// The scene for a name: `height-field` (the bench's, --grid), `glass-ball` (written by
 /// bench/scenes/make_scenes.py into `dir`), else a built-in scene or a file.
@@ -126,7 +124,7 @@ fn alternate(
     let mut child = Command::new("python3")
         .arg("bench/mitsuba/traversal_bench.py")
         .arg(dir)
-        .args(["--threads", "1", "--scalar-rays", &SCALAR_RAYS.to_string()])
+        .args(["--threads", "1"])
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .spawn()
@@ -201,8 +199,8 @@ fn print_rates(table: &[Row]) {
         "ours shadow",
         "llvm closest",
         "llvm shadow",
-        "scalar closest",
-        "scalar shadow"
+        "1-ray closest",
+        "1-ray shadow"
     );
     for (name, tris, nc, ns, r) in table {
         let variant = |v: &str| {
@@ -212,7 +210,7 @@ fn print_rates(table: &[Row]) {
                 .map(|(_, q)| [cell(&q[0]), cell(&q[1])])
                 .unwrap_or_else(|| ["-".into(), "-".into()])
         };
-        let (llvm, scalar) = (variant("llvm_ad_rgb"), variant("scalar_rgb"));
+        let (llvm, single) = (variant("llvm_ad_rgb"), variant("embree_1"));
         println!(
             "  {:<14} {:>9} {:>8} {:>8}   {:>14} {:>14}   {:>14} {:>14}   {:>14} {:>14}",
             name,
@@ -223,15 +221,14 @@ fn print_rates(table: &[Row]) {
             cell(&r.ours[1]),
             llvm[0],
             llvm[1],
-            scalar[0],
-            scalar[1]
+            single[0],
+            single[1]
         );
     }
     println!(
-        "  llvm = llvm_ad_rgb: one wavefront of all the rays (Embree's packet queries); scalar = \
-         scalar_rgb: one Python call a ray (Embree's single-ray query with the Python loop and \
-         call around it: a lower bound on Embree's own rate; the closest-hit call also makes a \
-         result object) on the first {SCALAR_RAYS} rays of each kind"
+        "  llvm = llvm_ad_rgb: one wavefront of all the rays (Embree's packet queries); 1-ray = \
+         Embree's single-ray queries (rtcIntersect1, rtcOccluded1: what scalar_rgb calls, with \
+         its build settings) from a C++ loop over every ray (bench/mitsuba/embree_single_ray.cpp)"
     );
 }
 
@@ -278,8 +275,8 @@ fn print_agreement(agreements: &[(String, Value)]) {
         {
             println!("    {ex}");
         }
-        if let Some(m) = a.get("scalar_matches_llvm") {
-            println!("    scalar_rgb against llvm_ad_rgb on the same rays, hit/miss agree: {m}");
+        if let Some(m) = a.get("single_ray_matches_llvm") {
+            println!("    Embree single-ray against its packets on the same rays: {m}");
         }
     }
 }
