@@ -219,11 +219,21 @@ impl Accel {
         let blocks = unsafe { triangles::x86::Avx2Blocks::new(&ray, skip) };
         // SAFETY: as above.
         let nodes = unsafe { wide_node::Avx2Nodes::new(&self.wide, origin, dir) };
-        self.query_with::<ANY>(dir, t_max, &nodes, &blocks, meets)
+        let hit = self.query_with::<ANY>(dir, t_max, &nodes, &blocks, meets);
+        if hit.is_some_and(|h| h.t == 0.0) {
+            // A hit within the error bound on t, which the AVX2 block test reports at t = 0
+            // and only the portable one settles (`TriangleBlock::clearly_in_front`): a few
+            // rays in a million are asked again.
+            return self.query_portable::<ANY>(origin, dir, t_max, skip, meets);
+        }
+        hit
     }
 
     /// The query with the portable node and triangle tests: the path for processors without
-    /// AVX2, and the baseline the fast path is tested against.
+    /// AVX2, the baseline the fast path is tested against, and the second opinion for the
+    /// few rays the fast path cannot decide. Out of line, so that it adds no code to the fast
+    /// query (a call inlined into it cost 3–5% more instructions a query).
+    #[inline(never)]
     fn query_portable<const ANY: bool>(
         &self,
         origin: Vec3,
@@ -538,6 +548,78 @@ mod tests {
                     .is_some(),
                 "{d:?}"
             );
+        }
+    }
+
+    /// A ray leaving a wall just above a large floor, heading into it, hits the floor: the
+    /// error bound on t (about 1e-5 for these 6-unit triangles) rejected such hits and the rays
+    /// went through (a leak at concave corners, found against Embree); the exact plane test
+    /// takes them. Rays that start on the floor's plane, or leave it, still never meet it or
+    /// its coplanar neighbour.
+    #[test]
+    fn rays_leaving_a_wall_next_to_the_floor_hit_the_floor() {
+        let floor = |a: [f32; 2], b: [f32; 2], c: [f32; 2]| {
+            tri([a, b, c].map(|[x, z]| Vec3::new(x, 0.0, z)))
+        };
+        let tris = vec![
+            floor([-3.0, -3.0], [-3.0, 3.0], [3.0, 3.0]),
+            floor([-3.0, -3.0], [3.0, 3.0], [3.0, -3.0]),
+            // the back wall, z = −1.5, facing +z
+            tri([
+                Vec3::new(-3.0, 0.0, -1.5),
+                Vec3::new(3.0, 0.0, -1.5),
+                Vec3::new(3.0, 3.0, -1.5),
+            ]),
+            tri([
+                Vec3::new(-3.0, 0.0, -1.5),
+                Vec3::new(3.0, 3.0, -1.5),
+                Vec3::new(-3.0, 3.0, -1.5),
+            ]),
+        ];
+        let accel = Accel::build(&tris);
+        let queries = |o: Vec3, d: Vec3, skip: u32| {
+            let fast = accel.intersect(o, d, f32::INFINITY, skip);
+            let portable =
+                accel.query_portable::<false>(o, d, f32::INFINITY, [skip; 2], &every_hit);
+            let key = |h: Option<Hit>| h.map(|h| (h.triangle, h.t, h.b1, h.b2));
+            assert_eq!(key(fast), key(portable), "{o:?} {d:?}");
+            fast
+        };
+        // The ray of `glass-ball` that went through its floor (README, "Traversal against
+        // Embree"): 1.4e-5 above the floor, Embree's hit at t = 2.7574e-5.
+        let o = Vec3::new(1.289_289_1, 0.000_013_890_247, -1.499_998_5);
+        let d = Vec3::new(0.173_696_76, -0.504_387_6, 0.845_826_57);
+        let h = queries(o, d, 2).expect("the corner ray hits the floor");
+        assert!(h.triangle < 2 && (h.t - 2.7574e-5).abs() < 1e-8, "{h:?}");
+        let mut rng = crate::sampler::Pcg32::new(7, 3);
+        for i in 0..400 {
+            // Points on the wall 3e-6 to 3e-4 above the floor, pushed off it as the
+            // integrators do, and directions into the floor at every steepness.
+            let height = 3e-6 * 100f32.powf(i as f32 / 400.0);
+            let p = Vec3::new(rng.next_f32() * 5.0 - 2.5, height, -1.5);
+            let down = 0.02 + 0.98 * rng.next_f32();
+            let d = Vec3::new(rng.next_f32() - 0.5, -down, 1.0).normalize();
+            let o = offset_origin(p, Vec3::Z, d);
+            let h = queries(o, d, 2).unwrap_or_else(|| panic!("{o:?} {d:?} leaked"));
+            assert!(h.triangle < 2, "{o:?} {d:?} {h:?}");
+            assert!((o.y + h.t * d.y).abs() < 1e-6, "{o:?} {d:?} {h:?}");
+            // Leaving the floor upwards, near the edge the two floor triangles share, even
+            // at a grazing angle: never the floor again.
+            let q = Vec3::new(p.x, 0.0, p.x + 1e-4 * (rng.next_f32() - 0.5));
+            let up = Vec3::new(rng.next_f32() - 0.5, height, rng.next_f32() - 0.5).normalize();
+            let start = offset_origin(q, Vec3::Y, up);
+            let skip = if q.z > q.x { 0 } else { 1 };
+            if let Some(h) = queries(start, up, skip) {
+                assert!(h.triangle >= 2, "{start:?} {up:?} {h:?}");
+            }
+            // Starting on the floor's plane itself (a camera placed in the floor): no hit
+            // on it whichever way the ray goes.
+            let on_plane = Vec3::new(p.x, 0.0, rng.next_f32() * 2.0 - 0.5);
+            for dir in [d, Vec3::new(d.x, -d.y, d.z)] {
+                if let Some(h) = queries(on_plane, dir, NO_TRIANGLE) {
+                    assert!(h.triangle >= 2, "{on_plane:?} {dir:?} {h:?}");
+                }
+            }
         }
     }
 

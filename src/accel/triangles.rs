@@ -150,9 +150,47 @@ impl TriangleBlock {
             max3(u, v, w),
             (sz * inv_det).abs(),
         );
-        (t > bound).then_some((t, v * inv_det, w * inv_det))
+        (t > bound || self.clearly_in_front(lane, ray)).then_some((t, v * inv_det, w * inv_det))
+    }
+
+    /// Whether the plane of the triangle in `lane` lies ahead of the ray, decided in f64: the
+    /// second opinion for a hit that the error bound on t rejects. That bound (pbrt-v4 §6.8.4)
+    /// is a worst case that grows with the triangle's size, about 1e-5 for a floor of six
+    /// units, so a ray leaving a wall that close to the floor, heading into it, went through
+    /// it: light leaked at concave corners (found against Embree, README "Traversal against
+    /// Embree"). Here the origin's distance to the plane is computed from the same f32 vertices
+    /// and origin with f64's 29 extra bits, and the hit counts when the ray approaches the
+    /// plane from farther than `PLANE_TOLERANCE` of the origin's largest coordinate: above the
+    /// rounding of any origin that lies on the plane (a camera placed in a wall, a ray leaving
+    /// a coplanar neighbour), below the 1e-6 by which spawned origins are pushed off their
+    /// surface ([`crate::accel::surface_offset`]), so a ray still never meets its own plane.
+    /// Runs only for lanes hit within the bound (rare), the same code in both block tests.
+    #[inline(never)]
+    fn clearly_in_front(&self, lane: usize, ray: &ShearedRay) -> bool {
+        let vertex = |k: usize| ray.k.map(|a| self.p[k][a][lane] as f64);
+        let sub = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+        let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+        let p0 = vertex(0);
+        let (e1, e2) = (sub(vertex(1), p0), sub(vertex(2), p0));
+        let n = [
+            e1[1] * e2[2] - e1[2] * e2[1],
+            e1[2] * e2[0] - e1[0] * e2[2],
+            e1[0] * e2[1] - e1[1] * e2[0],
+        ];
+        let origin = ray.origin.map(|c| c as f64);
+        let distance = dot(n, sub(origin, p0));
+        // The direction in the permuted frame is (sx, sy, 1) / sz.
+        let [sx, sy, sz] = ray.shear.map(|c| c as f64);
+        let approach = dot(n, [sx, sy, 1.0]) * sz.signum();
+        let scale = origin.iter().fold(0.0f64, |m, c| m.max(c.abs())) * PLANE_TOLERANCE;
+        distance * approach < 0.0 && distance * distance > scale * scale * dot(n, n)
     }
 }
+
+/// How far (relative to the origin's largest coordinate) a ray's origin must lie from a
+/// triangle's plane for [`TriangleBlock::clearly_in_front`] to take a hit that the error bound
+/// rejects: 2⁻²¹, about 4 f32 ulps, half of [`crate::accel::surface_offset`]'s push.
+const PLANE_TOLERANCE: f64 = 1.0 / (1u64 << 21) as f64;
 
 /// γₙ = nu / (1 − nu), u = 2⁻²⁴: the relative error bound of n rounded operations (pbrt-v4
 /// §6.8.1).
@@ -284,7 +322,12 @@ pub mod x86 {
     }
 
     /// The watertight test on all eight lanes, as [`TriangleBlock::lane`] does it: the mask of
-    /// lanes hit in (0, t_max), their distances and barycentrics.
+    /// lanes hit in (0, t_max), their distances and barycentrics. A lane hit within the error
+    /// bound on t, which the portable test asks [`TriangleBlock::clearly_in_front`] about, is
+    /// reported at t = 0 (no real hit is: they lie beyond the bound): the nearest of its block,
+    /// so the query ends at once and asks the portable path (`Accel::query_avx2`). No call and
+    /// no flag here: a call in the traversal loop, even one never made, cost 3–5% more
+    /// instructions a query (LLVM kept fewer of the ray's values in registers).
     #[inline(always)]
     unsafe fn hits(b: &TriangleBlock, r: &RayLanes, t_max: f32) -> (u32, __m256, __m256, __m256) {
         // Helpers, not closures: a closure is not inlined into this AVX2 code reliably, and
@@ -326,7 +369,8 @@ pub mod x86 {
         let in_front = _mm256_cmp_ps::<_CMP_GT_OQ>(t, zero);
         let in_range = _mm256_cmp_ps::<_CMP_LT_OQ>(t, _mm256_set1_ps(t_max));
         let ok = _mm256_and_ps(inside, _mm256_and_ps(in_front, in_range));
-        let mut mask = _mm256_movemask_ps(ok) as u32;
+        let mask = _mm256_movemask_ps(ok) as u32;
+        let mut t = t;
         if mask != 0 {
             // The distance's error bound, only where some lane hits.
             let bound = t_error_bound(
@@ -334,7 +378,7 @@ pub mod x86 {
                 max3(u, v, w),
                 abs(_mm256_mul_ps(r.s[2], inv_det)),
             );
-            mask &= _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_GT_OQ>(t, bound)) as u32;
+            t = _mm256_and_ps(t, _mm256_cmp_ps::<_CMP_GT_OQ>(t, bound));
         }
         (
             mask,
@@ -414,7 +458,8 @@ pub mod x86 {
         }
     }
 
-    /// [`super::closest_in_block`] with AVX2.
+    /// [`super::closest_in_block`] with AVX2, except for a hit within the error bound on t,
+    /// reported at t = 0 ([`hits`]): the query must not use such an answer.
     #[inline(always)]
     pub unsafe fn closest_in_block<const ANY: bool>(
         b: &TriangleBlock,
@@ -586,6 +631,7 @@ mod tests {
             return;
         }
         let mut hits = 0;
+        let mut doubtful_trials = 0;
         random_trials(|trial, block, _, lanes, o, d, t_max, skip| {
             let ray = ShearedRay::new(o, d);
             let portable = closest_in_block::<false>(block, lanes, &ray, t_max, skip);
@@ -598,10 +644,17 @@ mod tests {
                     x86::closest_in_block::<true>(block, lanes, &r, t_max, skip),
                 )
             };
+            // A hit within the error bound comes at t = 0, an answer the query does not use
+            // (it asks the portable test).
+            if [simd, simd_first].iter().flatten().any(|h| h.t == 0.0) {
+                doubtful_trials += 1;
+                return;
+            }
             assert_eq!(portable, simd, "trial {trial}");
             assert_eq!(first, simd_first, "trial {trial}");
             hits += portable.is_some() as u32;
         });
+        assert!(doubtful_trials < 40, "{doubtful_trials} doubtful trials");
         assert!(hits > 500, "{hits}");
     }
 
