@@ -146,12 +146,18 @@ pub fn thread_cpu_seconds() -> Option<f64> {
 /// Single-threaded rays/s of `rays` through the BVH, per wall second and per CPU second of
 /// this thread (None without /proc), and the number that hit.
 pub fn trace_timed(scene: &Scene, rays: &[LoggedRay]) -> (f64, Option<f64>, usize) {
+    queries_timed(rays.len(), || trace_all(scene, rays))
+}
+
+/// Runs `queries`, `count` ray queries on this thread that return how many hit: their rate
+/// per wall second and per CPU second of this thread (None without /proc), and the hits.
+pub fn queries_timed(count: usize, queries: impl FnOnce() -> usize) -> (f64, Option<f64>, usize) {
     let c0 = thread_cpu_seconds();
     let t = Instant::now();
-    let hits = trace_all(scene, rays);
+    let hits = std::hint::black_box(queries());
     let wall = t.elapsed().as_secs_f64();
     let cpu = c0.zip(thread_cpu_seconds()).map(|(a, b)| b - a);
-    let n = rays.len() as f64;
+    let n = count as f64;
     (n / wall, cpu.map(|c| n / c.max(1e-9)), hits)
 }
 
@@ -183,11 +189,13 @@ pub fn write_npy(
     std::fs::write(path, out)
 }
 
-fn f32_bytes(v: impl IntoIterator<Item = f32>) -> Vec<u8> {
+/// Little-endian bytes of f32s, for [`write_npy`].
+pub fn f32_bytes(v: impl IntoIterator<Item = f32>) -> Vec<u8> {
     v.into_iter().flat_map(f32::to_le_bytes).collect()
 }
 
-fn u32_bytes(v: impl IntoIterator<Item = u32>) -> Vec<u8> {
+/// Little-endian bytes of u32s, for [`write_npy`].
+pub fn u32_bytes(v: impl IntoIterator<Item = u32>) -> Vec<u8> {
     v.into_iter().flat_map(u32::to_le_bytes).collect()
 }
 

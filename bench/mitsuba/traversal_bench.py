@@ -18,18 +18,15 @@ the hits is printed as a last JSON line.
 
 Timed: `scene.ray_intersect_preliminary` (the traversal alone: t, primitive, shape; the
 full `ray_intersect` would add the surface interaction) and `scene.ray_test` on one
-wavefront of all the rays in `llvm_ad_rgb` (Embree's packet queries), and Embree's
-single-ray queries `rtcIntersect1` / `rtcOccluded1` on every ray from a C++ loop
-(embree_single_ray.cpp: the same libembree3.so, build quality and per-ray calls as
-`scalar_rgb`, without Python around each call; answered as `embree_1`). Rays/s per wall
-second and per CPU second (the machine may be shared). The agreement line also compares the
-single-ray answers with the packets'.
+wavefront of all the rays in `llvm_ad_rgb` (Embree's packet queries). Rays/s per wall second
+and per CPU second (the machine may be shared). Embree's single-ray queries are timed by
+bidirlab itself, in its own process (src/cli/embree_single_ray.rs); when it wrote their
+answers (embree1_t.npy, embree1_tri.npy), the agreement line compares them with the packets'.
 """
 
 import argparse
 import json
 import os
-import subprocess
 import sys
 import time
 
@@ -97,56 +94,13 @@ class Llvm:
         return out
 
 
-class SingleRay:
-    """Embree's single-ray queries (`rtcIntersect1`, `rtcOccluded1`) called from a C++ loop
-    (embree_single_ray.cpp): the library, build settings and per-ray calls of Mitsuba's
-    scalar_rgb, without Python around each ray. Compiled here against Mitsuba's wheel."""
-
-    def __init__(self, d, f):
-        import mitsuba
-        wheel = os.path.dirname(os.path.abspath(mitsuba.__file__))
-        source = os.path.join(os.path.dirname(os.path.abspath(__file__)), "embree_single_ray.cpp")
-        exe = os.path.join(d, "embree_single_ray")
-        cc = os.environ.get("CXX", "c++")
-        cmd = [cc, "-O2", "-o", exe, source, "-I", os.path.join(wheel, "include"), "-L", wheel,
-               "-lembree3", "-Wl,-rpath," + wheel, "-lm"]
-        built = subprocess.run(cmd, capture_output=True, text=True)
-        if built.returncode != 0:
-            raise SystemExit(f"cannot build {source} ({' '.join(cmd)}):\n{built.stderr}")
-        tris, rays = os.path.join(d, "embree_triangles.f32"), os.path.join(d, "embree_rays.f32")
-        f["triangles"].astype("<f4").tofile(tris)
-        f["rays"].astype("<f4").tofile(rays)
-        self.hits = os.path.join(d, "embree_hits.bin")
-        self.proc = subprocess.Popen([exe, tris, rays, self.hits], stdin=subprocess.PIPE,
-                                     stdout=subprocess.PIPE, text=True)
-        ready = self._answer()
-        if not ready.get("ready"):
-            raise SystemExit(f"{exe} did not start: {ready}")
-        self.count = len(f["rays"])
-
-    def _answer(self):
-        line = self.proc.stdout.readline()
-        if not line:
-            raise SystemExit(f"embree_single_ray stopped ({self.proc.wait()})")
-        return json.loads(line)
-
-    def run(self):
-        self.proc.stdin.write("run\n")
-        self.proc.stdin.flush()
-        out = self._answer()
-        out.pop("hits", None)
-        return out
-
-    def answers(self, shadow):
-        """t (inf: miss; shadow rays 0 when occluded) and triangle of every ray, in file order."""
-        raw = np.fromfile(self.hits, dtype="<u4")
-        t = raw[:self.count].view("<f4")
-        tri = raw[self.count:]
-        return {"closest_t": t[~shadow], "closest_tri": tri[~shadow], "shadow": t[shadow] == 0}
-
-    def close(self):
-        self.proc.stdin.close()
-        self.proc.wait()
+def single_ray_answers(d):
+    """Embree's single-ray answers, which bidirlab wrote beside the rays (embree1_t.npy,
+    embree1_tri.npy, in the order of rays.npy), or None."""
+    paths = [os.path.join(d, f"embree1_{k}.npy") for k in ("t", "tri")]
+    if not all(os.path.exists(p) for p in paths):
+        return None
+    return {"t": np.load(paths[0]), "tri": np.load(paths[1])}
 
 
 def barycentric_margin(tris, idx, o, d, t):
@@ -244,14 +198,14 @@ def agreement(llvm, f, single=None):
             for i in np.concatenate([np.flatnonzero(other), np.flatnonzero(wrong & ~self_hit & ~other)])[:3]],
     }
     if single is not None:  # Embree's single-ray queries against its packets, same rays
-        a = single.answers(f["shadow"])
-        hit_1 = np.isfinite(a["closest_t"])
+        hit_1 = np.isfinite(single["t"][~f["shadow"]])
+        tri_1 = single["tri"][~f["shadow"]]
         both_1 = hit_1 & hit_m
         res["single_ray_matches_llvm"] = {
             "closest_hit_miss": float((hit_1 == hit_m).mean()),
-            "closest_triangle_of_both_hit": float((a["closest_tri"][both_1] == prim_m[both_1]).mean())
+            "closest_triangle_of_both_hit": float((tri_1[both_1] == prim_m[both_1]).mean())
             if both_1.any() else 1.0,
-            "shadow": float((a["shadow"] == occ_m).mean()),
+            "shadow": float(((single["t"][f["shadow"]] == 0) == occ_m).mean()),
         }
     return res
 
@@ -274,8 +228,6 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("dir", help="folder with the .npy files bidirlab wrote")
     ap.add_argument("--threads", type=int, default=1, help="drjit.set_thread_count (1: the calling thread only)")
-    ap.add_argument("--no-single-ray", action="store_true",
-                    help="skip Embree's single-ray queries (embree_single_ray.cpp, built with $CXX or c++)")
     args = ap.parse_args()
     _setup_llvm_env()  # before drjit is imported
     f = load(args.dir)
@@ -284,7 +236,6 @@ def main():
     _write_ply(ply, tris.reshape(-1, 3), np.arange(3 * len(tris), dtype=np.uint32).reshape(-1, 3))
     variants = {}
     llvm = variants["llvm_ad_rgb"] = Llvm(ply, f, args.threads)
-    single = None if args.no_single_ray else SingleRay(args.dir, f)
     # untimed: traces and compiles the kernels (later runs find them in Dr.Jit's cache)
     warm = {name: clock(getattr(llvm, name))[0] for name in ("closest", "shadow")}
     emit({"ready": True, "threads": llvm.dr.thread_count(), "warmup_s": warm})
@@ -294,12 +245,8 @@ def main():
         out = {}
         for name, v in variants.items():
             out[name] = v.run()
-        if single is not None:
-            out["embree_1"] = single.run()
         emit(out)
-    res = agreement(llvm, f, single)
-    if single is not None:
-        single.close()
+    res = agreement(llvm, f, single_ray_answers(args.dir))
     emit({"agreement": res})
 
 

@@ -22,7 +22,7 @@
 //! same IEEE operations in the same order (no fused multiply-adds), so both find the same hits,
 //! and ties in distance go to the lowest lane in both.
 
-use glam::Vec3;
+use glam::{DVec3, Vec3};
 
 /// Lanes per block.
 pub const LANES: usize = 8;
@@ -167,23 +167,17 @@ impl TriangleBlock {
     /// Runs only for lanes hit within the bound (rare), the same code in both block tests.
     #[inline(never)]
     fn clearly_in_front(&self, lane: usize, ray: &ShearedRay) -> bool {
-        let vertex = |k: usize| ray.k.map(|a| self.p[k][a][lane] as f64);
-        let sub = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
-        let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+        let f64s = |v: [f32; 3]| DVec3::from_array(v.map(f64::from));
+        let vertex = |k: usize| f64s(ray.k.map(|a| self.p[k][a][lane]));
         let p0 = vertex(0);
-        let (e1, e2) = (sub(vertex(1), p0), sub(vertex(2), p0));
-        let n = [
-            e1[1] * e2[2] - e1[2] * e2[1],
-            e1[2] * e2[0] - e1[0] * e2[2],
-            e1[0] * e2[1] - e1[1] * e2[0],
-        ];
-        let origin = ray.origin.map(|c| c as f64);
-        let distance = dot(n, sub(origin, p0));
+        let n = (vertex(1) - p0).cross(vertex(2) - p0);
+        let origin = f64s(ray.origin);
+        let distance = n.dot(origin - p0);
         // The direction in the permuted frame is (sx, sy, 1) / sz.
-        let [sx, sy, sz] = ray.shear.map(|c| c as f64);
-        let approach = dot(n, [sx, sy, 1.0]) * sz.signum();
-        let scale = origin.iter().fold(0.0f64, |m, c| m.max(c.abs())) * PLANE_TOLERANCE;
-        distance * approach < 0.0 && distance * distance > scale * scale * dot(n, n)
+        let [sx, sy, sz] = ray.shear.map(f64::from);
+        let approach = n.dot(DVec3::new(sx, sy, 1.0)) * sz.signum();
+        let scale = origin.abs().max_element() * PLANE_TOLERANCE;
+        distance * approach < 0.0 && distance * distance > scale * scale * n.length_squared()
     }
 }
 

@@ -4,7 +4,11 @@
 //! side).
 
 use super::bench::BenchOptions;
-use bidirlab::bench::{export_traversal, height_field, integrator_rays, median, trace_timed};
+use super::embree_single_ray::EmbreeScene;
+use bidirlab::bench::{
+    export_traversal, f32_bytes, height_field, integrator_rays, median, queries_timed, trace_timed,
+    u32_bytes, write_npy,
+};
 use bidirlab::scene::{builtin, Scene};
 use bidirlab::tracer::LoggedRay;
 use serde_json::Value;
@@ -142,11 +146,19 @@ fn alternate(
     if ready["threads"].as_u64() != Some(1) {
         return Err(format!("Dr.Jit did not take one thread: {ready}"));
     }
+    let single = EmbreeScene::new(&scene.triangles.iter().map(|t| t.p).collect::<Vec<_>>())?;
+    export_single_ray_answers(dir, &single, sets).map_err(|e| format!("{}: {e}", dir.display()))?;
     let mut rates = Rates::default();
+    let mut single_rates: Runs = Default::default();
     for _ in 0..o.repeats.max(1) {
         for (k, set) in sets.iter().enumerate() {
             let (wall, cpu, _) = trace_timed(scene, set);
             rates.ours[k].push((wall, cpu.unwrap_or(wall)));
+            let (wall, cpu, _) = queries_timed(set.len(), || match k {
+                0 => set.iter().filter(|r| single.closest(r).is_some()).count(),
+                _ => set.iter().filter(|r| single.occluded(r)).count(),
+            });
+            single_rates[k].push((wall, cpu.unwrap_or(wall)));
         }
         writeln!(stdin, "run")
             .and_then(|_| stdin.flush())
@@ -170,6 +182,7 @@ fn alternate(
             }
         }
     }
+    rates.theirs.push(("embree_1".into(), single_rates));
     drop(stdin);
     let agreement = next_json(&mut lines)?["agreement"].clone();
     let status = child.wait().map_err(|e| e.to_string())?;
@@ -177,6 +190,35 @@ fn alternate(
         return Err(format!("traversal_bench.py failed ({status})"));
     }
     Ok((rates, agreement))
+}
+
+/// Embree's single-ray answers, for traversal_bench.py to compare with its packets':
+/// `embree1_t.npy` (closest hit t, inf for a miss; shadow rays 0 when occluded, inf when not)
+/// and `embree1_tri.npy` (the closest hit's triangle, u32::MAX for none), in the order of
+/// `rays.npy` (closest-hit rays, then shadow rays).
+fn export_single_ray_answers(
+    dir: &Path,
+    embree: &EmbreeScene,
+    [closest, shadow]: [&[LoggedRay]; 2],
+) -> std::io::Result<()> {
+    let mut t = Vec::with_capacity(closest.len() + shadow.len());
+    let mut tri = Vec::with_capacity(t.capacity());
+    for r in closest {
+        let hit = embree.closest(r);
+        t.push(hit.map_or(f32::INFINITY, |h| h.0));
+        tri.push(hit.map_or(u32::MAX, |h| h.1));
+    }
+    for r in shadow {
+        t.push(if embree.occluded(r) {
+            0.0
+        } else {
+            f32::INFINITY
+        });
+        tri.push(u32::MAX);
+    }
+    let n = t.len();
+    write_npy(&dir.join("embree1_t.npy"), "<f4", &[n], &f32_bytes(t))?;
+    write_npy(&dir.join("embree1_tri.npy"), "<u4", &[n], &u32_bytes(tri))
 }
 
 /// "cpu (wall)" in M rays/s, medians over the repeats.
@@ -228,7 +270,8 @@ fn print_rates(table: &[Row]) {
     println!(
         "  llvm = llvm_ad_rgb: one wavefront of all the rays (Embree's packet queries); 1-ray = \
          Embree's single-ray queries (rtcIntersect1, rtcOccluded1: what scalar_rgb calls, with \
-         its build settings) from a C++ loop over every ray (bench/mitsuba/embree_single_ray.cpp)"
+         its build settings) in a loop over every ray, in this process (Mitsuba's \
+         libembree3.so loaded at run time: src/cli/embree_single_ray.rs)"
     );
 }
 

@@ -5,6 +5,7 @@ mod bench;
 mod commands;
 mod converge;
 mod embree;
+mod embree_single_ray;
 
 #[derive(Parser)]
 #[command(
