@@ -86,7 +86,7 @@ pub fn random_rays(scene: &Scene, count: usize, seed: u64) -> Vec<LoggedRay> {
 
 /// Answers every query in `rays` on the calling thread; returns how many hit (so the work
 /// cannot be optimised away).
-fn trace_all(scene: &Scene, rays: &[LoggedRay]) -> usize {
+pub fn trace_all(scene: &Scene, rays: &[LoggedRay]) -> usize {
     rays.iter().filter(|r| answer(scene, r).is_some()).count()
 }
 
@@ -133,24 +133,39 @@ pub fn trace_rate(
     Ok((rays.len() as f64 / t.elapsed().as_secs_f64(), hits))
 }
 
-/// CPU time the calling thread has run, in seconds (the first field of Linux's
-/// /proc/thread-self/schedstat, in nanoseconds); None where there is no such file. On a shared
-/// machine this is what a single-threaded timing should divide by: wall time also counts the
-/// time other processes held the core.
+/// CPU time the calling thread has run, in seconds (POSIX `CLOCK_THREAD_CPUTIME_ID`); None
+/// where there is no such clock. On a shared machine this is what a single-threaded timing
+/// should divide by: wall time also counts the time other processes held the core.
+///
+/// Not /proc/thread-self/schedstat, which this used before: the kernel brings that sum up to
+/// date only at a scheduler tick or switch, so a running thread reads a value up to a tick old
+/// (4 ms here: a 7 ms loop read 4 or 8 ms), and the bench's ray sets take 10–100 ms. The
+/// clock adds the time since the last update when it is read.
 pub fn thread_cpu_seconds() -> Option<f64> {
-    let text = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
-    let ns: f64 = text.split_whitespace().next()?.parse().ok()?;
-    Some(ns * 1e-9)
+    #[cfg(unix)]
+    {
+        let mut ts = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        // SAFETY: `ts` is a valid timespec for the call to write.
+        let ok = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) } == 0;
+        ok.then_some(ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9)
+    }
+    #[cfg(not(unix))]
+    {
+        None
+    }
 }
 
 /// Single-threaded rays/s of `rays` through the BVH, per wall second and per CPU second of
-/// this thread (None without /proc), and the number that hit.
+/// this thread (None without a thread clock), and the number that hit.
 pub fn trace_timed(scene: &Scene, rays: &[LoggedRay]) -> (f64, Option<f64>, usize) {
     queries_timed(rays.len(), || trace_all(scene, rays))
 }
 
 /// Runs `queries`, `count` ray queries on this thread that return how many hit: their rate
-/// per wall second and per CPU second of this thread (None without /proc), and the hits.
+/// per wall second and per CPU second of this thread (None without a thread clock), and the hits.
 pub fn queries_timed(count: usize, queries: impl FnOnce() -> usize) -> (f64, Option<f64>, usize) {
     let c0 = thread_cpu_seconds();
     let t = Instant::now();
@@ -413,6 +428,31 @@ pub fn run_measured(command: &mut std::process::Command) -> Result<ProcessRun, S
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The thread clock moves in small steps while the thread runs: a busy loop watching it
+    /// sees five changes in a row, each within 0.1 ms of CPU time. /proc's schedstat, used
+    /// before, moved only at scheduler ticks (steps of up to 4 ms here), which made the bench's
+    /// 10–100 ms ray sets read up to 4 ms wrong. (Steps, not durations, are asserted: they do
+    /// not depend on the machine's load, since a thread that is not running does not advance
+    /// its clock.)
+    #[test]
+    #[cfg(unix)]
+    fn thread_clock_resolves_a_tenth_of_a_millisecond() {
+        let mut x = 0u64;
+        let mut last = thread_cpu_seconds().expect("a thread CPU clock");
+        let mut largest = 0.0f64;
+        for _ in 0..5 {
+            let mut now = last;
+            while now == last {
+                x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+                now = thread_cpu_seconds().unwrap();
+            }
+            assert!(now > last, "the clock went back");
+            largest = largest.max(now - last);
+            last = now;
+        }
+        assert!(largest < 1e-4, "the clock stepped by {largest} s");
+    }
 
     #[test]
     fn height_field_has_the_promised_size_and_the_replay_counts_rays() {

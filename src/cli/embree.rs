@@ -6,10 +6,10 @@
 use super::bench::BenchOptions;
 use super::embree_single_ray::EmbreeScene;
 use bidirlab::bench::{
-    export_traversal, f32_bytes, height_field, integrator_rays, median, queries_timed, trace_timed,
-    u32_bytes, write_npy,
+    export_traversal, f32_bytes, height_field, integrator_rays, median, queries_timed, trace_all,
+    trace_timed, u32_bytes, write_npy,
 };
-use bidirlab::scene::{builtin, Scene};
+use bidirlab::scene::{builtin, MaterialModel, Scene};
 use bidirlab::tracer::LoggedRay;
 use serde_json::Value;
 use std::io::{BufRead, BufReader, Write};
@@ -51,6 +51,66 @@ struct Rates {
     ours: Runs,
     /// Each Mitsuba variant's, by name.
     theirs: Vec<(String, Runs)>,
+    /// Ours and Embree's single-ray rates (CPU-seconds) by what the rays leave: (kind, rays,
+    /// our medians, Embree's medians).
+    kinds: Vec<(RayKind, usize, f64, f64)>,
+}
+
+/// What a recorded ray leaves, for the rates by kind: rays that start on a dense glass object
+/// visit several times the nodes of the others, in any BVH (README, "What a bounce in glass
+/// costs").
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum RayKind {
+    /// A closest-hit ray from no triangle: the camera (or a punctual light).
+    Camera,
+    /// A closest-hit ray from a non-specular surface (diffuse, glossy, or a blend of lobes).
+    NonSpecular,
+    /// A closest-hit ray from a mirror, or from glass on the side its normal faces.
+    SpecularOutward,
+    /// A closest-hit ray from glass heading against its normal: into the object, or on through
+    /// it (glTF's front faces face out of a closed mesh).
+    InsideGlass,
+    Shadow,
+}
+
+impl RayKind {
+    const ALL: [RayKind; 5] = [
+        RayKind::Camera,
+        RayKind::NonSpecular,
+        RayKind::SpecularOutward,
+        RayKind::InsideGlass,
+        RayKind::Shadow,
+    ];
+
+    fn of(scene: &Scene, r: &LoggedRay) -> RayKind {
+        if r.shadow {
+            return RayKind::Shadow;
+        }
+        let Some(t) = scene.triangles.get(r.skip[0] as usize) else {
+            return RayKind::Camera;
+        };
+        match scene.materials[t.material as usize].model() {
+            MaterialModel::Mirror => RayKind::SpecularOutward,
+            MaterialModel::Dielectric => {
+                if r.dir.dot(scene.geometric_normals[r.skip[0] as usize]) < 0.0 {
+                    RayKind::InsideGlass
+                } else {
+                    RayKind::SpecularOutward
+                }
+            }
+            _ => RayKind::NonSpecular,
+        }
+    }
+
+    fn label(self) -> &'static str {
+        match self {
+            RayKind::Camera => "camera",
+            RayKind::NonSpecular => "from a non-specular surface",
+            RayKind::SpecularOutward => "from a mirror or glass, outward",
+            RayKind::InsideGlass => "from glass, inside it",
+            RayKind::Shadow => "shadow",
+        }
+    }
 }
 
 fn next_json(lines: &mut impl Iterator<Item = std::io::Result<String>>) -> Result<Value, String> {
@@ -113,6 +173,7 @@ pub fn embree(o: &BenchOptions) -> Result<(), String> {
     }
     let _ = std::fs::remove_dir_all(&dir);
     print_rates(&table);
+    print_kinds(&table);
     print_agreement(&agreements);
     Ok(())
 }
@@ -183,6 +244,7 @@ fn alternate(
         }
     }
     rates.theirs.push(("embree_1".into(), single_rates));
+    rates.kinds = rates_by_kind(o, scene, sets, &single);
     drop(stdin);
     let agreement = next_json(&mut lines)?["agreement"].clone();
     let status = child.wait().map_err(|e| e.to_string())?;
@@ -190,6 +252,80 @@ fn alternate(
         return Err(format!("traversal_bench.py failed ({status})"));
     }
     Ok((rates, agreement))
+}
+
+/// Our rays per CPU-second and Embree's single-ray rate on each kind of ray ([`RayKind`]),
+/// alternated, medians of `o.repeats`; each timing runs its set often enough to cover 200 000
+/// rays, so that small sets (rays inside glass: a few thousand) are timed over tens of
+/// milliseconds too.
+fn rates_by_kind(
+    o: &BenchOptions,
+    scene: &Scene,
+    [closest, shadow]: [&[LoggedRay]; 2],
+    single: &EmbreeScene,
+) -> Vec<(RayKind, usize, f64, f64)> {
+    let mut rows = Vec::new();
+    for kind in RayKind::ALL {
+        let from = if kind == RayKind::Shadow {
+            shadow
+        } else {
+            closest
+        };
+        let set: Vec<LoggedRay> = from
+            .iter()
+            .filter(|r| RayKind::of(scene, r) == kind)
+            .copied()
+            .collect();
+        if set.is_empty() {
+            continue;
+        }
+        let loops = 200_000usize.div_ceil(set.len());
+        let (mut ours, mut theirs) = (Vec::new(), Vec::new());
+        for _ in 0..o.repeats.max(1) {
+            let (wall, cpu, _) = queries_timed(set.len() * loops, || {
+                (0..loops).map(|_| trace_all(scene, &set)).sum()
+            });
+            ours.push(cpu.unwrap_or(wall));
+            let (wall, cpu, _) = queries_timed(set.len() * loops, || {
+                (0..loops)
+                    .map(|_| match kind {
+                        RayKind::Shadow => set.iter().filter(|r| single.occluded(r)).count(),
+                        _ => set.iter().filter(|r| single.closest(r).is_some()).count(),
+                    })
+                    .sum()
+            });
+            theirs.push(cpu.unwrap_or(wall));
+        }
+        rows.push((kind, set.len(), median(ours), median(theirs)));
+    }
+    rows
+}
+
+fn print_kinds(table: &[Row]) {
+    println!(
+        "\n  by what the ray leaves (ours and Embree's single-ray queries, alternated, M rays per \
+         CPU-second; glass: a dielectric material, inside = heading against its normal):"
+    );
+    println!(
+        "  {:<14} {:<32} {:>8} {:>7} {:>8} {:>8} {:>7} {:>10}",
+        "scene", "ray", "rays", "share", "ours", "1-ray", "ratio", "our time"
+    );
+    for (name, _, nc, ns, r) in table {
+        let total: f64 = r.kinds.iter().map(|k| k.1 as f64 / k.2).sum();
+        for &(kind, n, ours, theirs) in &r.kinds {
+            println!(
+                "  {:<14} {:<32} {:>8} {:>6.1}% {:>8.2} {:>8.2} {:>7.2} {:>9.1}%",
+                name,
+                kind.label(),
+                n,
+                100.0 * n as f64 / (nc + ns) as f64,
+                ours * 1e-6,
+                theirs * 1e-6,
+                ours / theirs,
+                100.0 * (n as f64 / ours) / total
+            );
+        }
+    }
 }
 
 /// Embree's single-ray answers, for traversal_bench.py to compare with its packets':
