@@ -158,12 +158,6 @@ pub fn thread_cpu_seconds() -> Option<f64> {
     }
 }
 
-/// Single-threaded rays/s of `rays` through the BVH, per wall second and per CPU second of
-/// this thread (None without a thread clock), and the number that hit.
-pub fn trace_timed(scene: &Scene, rays: &[LoggedRay]) -> (f64, Option<f64>, usize) {
-    queries_timed(rays.len(), || trace_all(scene, rays))
-}
-
 /// Runs `queries`, `count` ray queries on this thread that return how many hit: their rate
 /// per wall second and per CPU second of this thread (None without a thread clock), and the hits.
 pub fn queries_timed(count: usize, queries: impl FnOnce() -> usize) -> (f64, Option<f64>, usize) {
@@ -429,29 +423,40 @@ pub fn run_measured(command: &mut std::process::Command) -> Result<ProcessRun, S
 mod tests {
     use super::*;
 
-    /// The thread clock moves in small steps while the thread runs: a busy loop watching it
-    /// sees five changes in a row, each within 0.1 ms of CPU time. /proc's schedstat, used
-    /// before, moved only at scheduler ticks (steps of up to 4 ms here), which made the bench's
-    /// 10–100 ms ray sets read up to 4 ms wrong. (Steps, not durations, are asserted: they do
-    /// not depend on the machine's load, since a thread that is not running does not advance
-    /// its clock.)
+    /// The thread clock is CPU time, in small steps: a busy loop watching it sees it change
+    /// in steps whose median is under 0.1 ms of CPU time, and a 20 ms sleep moves it by less
+    /// than 2 ms. /proc's schedstat, used before, moved only at scheduler ticks (steps of
+    /// 4 ms here), which made the bench's 12–100 ms ray sets read up to 4 ms wrong. The median
+    /// (not the largest step) because a host that charges a paused virtual CPU or an interrupt
+    /// to the running thread can make one step long; a deadline, so that a clock that never
+    /// moves fails instead of hanging.
     #[test]
     #[cfg(unix)]
-    fn thread_clock_resolves_a_tenth_of_a_millisecond() {
+    fn thread_clock_is_cpu_time_in_steps_under_a_tenth_of_a_millisecond() {
+        let deadline = Instant::now() + std::time::Duration::from_secs(5);
         let mut x = 0u64;
         let mut last = thread_cpu_seconds().expect("a thread CPU clock");
-        let mut largest = 0.0f64;
-        for _ in 0..5 {
-            let mut now = last;
-            while now == last {
-                x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
-                now = thread_cpu_seconds().unwrap();
+        let mut steps = Vec::new();
+        while steps.len() < 21 {
+            let now = thread_cpu_seconds().unwrap();
+            if now != last {
+                assert!(now > last, "the clock went back");
+                steps.push(now - last);
+                last = now;
             }
-            assert!(now > last, "the clock went back");
-            largest = largest.max(now - last);
-            last = now;
+            assert!(
+                Instant::now() < deadline,
+                "the clock moved {} times in 5 s",
+                steps.len()
+            );
+            x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
         }
-        assert!(largest < 1e-4, "the clock stepped by {largest} s");
+        let step = median(steps);
+        assert!(step < 1e-4, "the clock steps by {step} s (median)");
+        let before = thread_cpu_seconds().unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(20));
+        let slept = thread_cpu_seconds().unwrap() - before;
+        assert!(slept < 2e-3, "a 20 ms sleep took {slept} s of CPU time");
     }
 
     #[test]

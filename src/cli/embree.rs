@@ -7,7 +7,7 @@ use super::bench::BenchOptions;
 use super::embree_single_ray::EmbreeScene;
 use bidirlab::bench::{
     export_traversal, f32_bytes, height_field, integrator_rays, median, queries_timed, trace_all,
-    trace_timed, u32_bytes, write_npy,
+    u32_bytes, write_npy,
 };
 use bidirlab::scene::{builtin, MaterialModel, Scene};
 use bidirlab::tracer::LoggedRay;
@@ -51,9 +51,17 @@ struct Rates {
     ours: Runs,
     /// Each Mitsuba variant's, by name.
     theirs: Vec<(String, Runs)>,
-    /// Ours and Embree's single-ray rates (CPU-seconds) by what the rays leave: (kind, rays,
-    /// our medians, Embree's medians).
-    kinds: Vec<(RayKind, usize, f64, f64)>,
+    /// Ours and Embree's single-ray rates by what the rays leave.
+    kinds: Vec<KindRates>,
+}
+
+/// The rays of one [`RayKind`] and the medians of ours and Embree's single-ray rays per
+/// CPU-second on them.
+struct KindRates {
+    kind: RayKind,
+    rays: usize,
+    ours: f64,
+    embree: f64,
 }
 
 /// What a recorded ray leaves, for the rates by kind: rays that start on a dense glass object
@@ -63,20 +71,22 @@ struct Rates {
 enum RayKind {
     /// A closest-hit ray from no triangle: the camera (or a punctual light).
     Camera,
-    /// A closest-hit ray from a non-specular surface (diffuse, glossy, or a blend of lobes).
-    NonSpecular,
+    /// A closest-hit ray from any other surface: diffuse, glossy, or a blend of lobes (which
+    /// may hold a mirror or glass lobe: a blend is not split by the lobe a ray took).
+    Other,
     /// A closest-hit ray from a mirror, or from glass on the side its normal faces.
     SpecularOutward,
     /// A closest-hit ray from glass heading against its normal: into the object, or on through
     /// it (glTF's front faces face out of a closed mesh).
     InsideGlass,
+    /// Any shadow ray.
     Shadow,
 }
 
 impl RayKind {
     const ALL: [RayKind; 5] = [
         RayKind::Camera,
-        RayKind::NonSpecular,
+        RayKind::Other,
         RayKind::SpecularOutward,
         RayKind::InsideGlass,
         RayKind::Shadow,
@@ -86,10 +96,10 @@ impl RayKind {
         if r.shadow {
             return RayKind::Shadow;
         }
-        let Some(t) = scene.triangles.get(r.skip[0] as usize) else {
+        if r.skip[0] as usize >= scene.triangles.len() {
             return RayKind::Camera;
-        };
-        match scene.materials[t.material as usize].model() {
+        }
+        match scene.material_of(r.skip[0]).model() {
             MaterialModel::Mirror => RayKind::SpecularOutward,
             MaterialModel::Dielectric => {
                 if r.dir.dot(scene.geometric_normals[r.skip[0] as usize]) < 0.0 {
@@ -98,14 +108,14 @@ impl RayKind {
                     RayKind::SpecularOutward
                 }
             }
-            _ => RayKind::NonSpecular,
+            _ => RayKind::Other,
         }
     }
 
     fn label(self) -> &'static str {
         match self {
             RayKind::Camera => "camera",
-            RayKind::NonSpecular => "from a non-specular surface",
+            RayKind::Other => "from any other surface",
             RayKind::SpecularOutward => "from a mirror or glass, outward",
             RayKind::InsideGlass => "from glass, inside it",
             RayKind::Shadow => "shadow",
@@ -213,13 +223,9 @@ fn alternate(
     let mut single_rates: Runs = Default::default();
     for _ in 0..o.repeats.max(1) {
         for (k, set) in sets.iter().enumerate() {
-            let (wall, cpu, _) = trace_timed(scene, set);
-            rates.ours[k].push((wall, cpu.unwrap_or(wall)));
-            let (wall, cpu, _) = queries_timed(set.len(), || match k {
-                0 => set.iter().filter(|r| single.closest(r).is_some()).count(),
-                _ => set.iter().filter(|r| single.occluded(r)).count(),
-            });
-            single_rates[k].push((wall, cpu.unwrap_or(wall)));
+            let (ours, embree) = time_pair(scene, &single, set, k == 1, 1);
+            rates.ours[k].push(ours);
+            single_rates[k].push(embree);
         }
         writeln!(stdin, "run")
             .and_then(|_| stdin.flush())
@@ -254,16 +260,40 @@ fn alternate(
     Ok((rates, agreement))
 }
 
+/// Ours, then Embree's single-ray queries, on `set` (shadow rays or closest-hit rays), each
+/// run `loops` times over: their (wall, CPU) rays per second.
+fn time_pair(
+    scene: &Scene,
+    single: &EmbreeScene,
+    set: &[LoggedRay],
+    shadow: bool,
+    loops: usize,
+) -> ((f64, f64), (f64, f64)) {
+    let n = set.len() * loops;
+    let (wall, cpu, _) = queries_timed(n, || (0..loops).map(|_| trace_all(scene, set)).sum());
+    let ours = (wall, cpu.unwrap_or(wall));
+    let (wall, cpu, _) = queries_timed(n, || {
+        (0..loops)
+            .map(|_| match shadow {
+                true => set.iter().filter(|r| single.occluded(r)).count(),
+                false => set.iter().filter(|r| single.closest(r).is_some()).count(),
+            })
+            .sum()
+    });
+    (ours, (wall, cpu.unwrap_or(wall)))
+}
+
 /// Our rays per CPU-second and Embree's single-ray rate on each kind of ray ([`RayKind`]),
 /// alternated, medians of `o.repeats`; each timing runs its set often enough to cover 200 000
 /// rays, so that small sets (rays inside glass: a few thousand) are timed over tens of
-/// milliseconds too.
+/// milliseconds too (a small set looped stays in cache, for both: the ratios are fair, the
+/// rates a little optimistic).
 fn rates_by_kind(
     o: &BenchOptions,
     scene: &Scene,
     [closest, shadow]: [&[LoggedRay]; 2],
     single: &EmbreeScene,
-) -> Vec<(RayKind, usize, f64, f64)> {
+) -> Vec<KindRates> {
     let mut rows = Vec::new();
     for kind in RayKind::ALL {
         let from = if kind == RayKind::Shadow {
@@ -280,23 +310,18 @@ fn rates_by_kind(
             continue;
         }
         let loops = 200_000usize.div_ceil(set.len());
-        let (mut ours, mut theirs) = (Vec::new(), Vec::new());
+        let (mut ours, mut embree) = (Vec::new(), Vec::new());
         for _ in 0..o.repeats.max(1) {
-            let (wall, cpu, _) = queries_timed(set.len() * loops, || {
-                (0..loops).map(|_| trace_all(scene, &set)).sum()
-            });
-            ours.push(cpu.unwrap_or(wall));
-            let (wall, cpu, _) = queries_timed(set.len() * loops, || {
-                (0..loops)
-                    .map(|_| match kind {
-                        RayKind::Shadow => set.iter().filter(|r| single.occluded(r)).count(),
-                        _ => set.iter().filter(|r| single.closest(r).is_some()).count(),
-                    })
-                    .sum()
-            });
-            theirs.push(cpu.unwrap_or(wall));
+            let (a, b) = time_pair(scene, single, &set, kind == RayKind::Shadow, loops);
+            ours.push(a.1);
+            embree.push(b.1);
         }
-        rows.push((kind, set.len(), median(ours), median(theirs)));
+        rows.push(KindRates {
+            kind,
+            rays: set.len(),
+            ours: median(ours),
+            embree: median(embree),
+        });
     }
     rows
 }
@@ -311,18 +336,20 @@ fn print_kinds(table: &[Row]) {
         "scene", "ray", "rays", "share", "ours", "1-ray", "ratio", "our time"
     );
     for (name, _, nc, ns, r) in table {
-        let total: f64 = r.kinds.iter().map(|k| k.1 as f64 / k.2).sum();
-        for &(kind, n, ours, theirs) in &r.kinds {
+        // Our time on each kind, in seconds per run of all the rays.
+        let time = |k: &KindRates| k.rays as f64 / k.ours;
+        let total: f64 = r.kinds.iter().map(time).sum();
+        for k in &r.kinds {
             println!(
                 "  {:<14} {:<32} {:>8} {:>6.1}% {:>8.2} {:>8.2} {:>7.2} {:>9.1}%",
                 name,
-                kind.label(),
-                n,
-                100.0 * n as f64 / (nc + ns) as f64,
-                ours * 1e-6,
-                theirs * 1e-6,
-                ours / theirs,
-                100.0 * (n as f64 / ours) / total
+                k.kind.label(),
+                k.rays,
+                100.0 * k.rays as f64 / (nc + ns) as f64,
+                k.ours * 1e-6,
+                k.embree * 1e-6,
+                k.ours / k.embree,
+                100.0 * time(k) / total
             );
         }
     }
