@@ -139,7 +139,7 @@ pub fn trace_rate(
 ///
 /// Not /proc/thread-self/schedstat, which this used before: the kernel brings that sum up to
 /// date only at a scheduler tick or switch, so a running thread reads a value up to a tick old
-/// (4 ms here: a 7 ms loop read 4 or 8 ms), and the bench's ray sets take 10–100 ms. The
+/// (4 ms here: a 7 ms loop read 4 or 8 ms), and the bench's ray sets take 12–100 ms. The
 /// clock adds the time since the last update when it is read.
 pub fn thread_cpu_seconds() -> Option<f64> {
     #[cfg(unix)]
