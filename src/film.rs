@@ -350,22 +350,50 @@ impl SplatBuffer {
         }
     }
 
+    /// The pixel of the image at `raster`, if it lies on the image.
+    #[inline(always)]
+    fn pixel(&self, raster: glam::Vec2) -> Option<usize> {
+        let (x, y) = (raster.x as u32, raster.y as u32);
+        (raster.x >= 0.0 && raster.y >= 0.0 && x < self.width && y < self.height)
+            .then_some((y * self.width + x) as usize)
+    }
+
     /// Adds `value` to `layer` at raster position `raster` (the pixel it falls in); non-finite
-    /// values are dropped and counted.
-    #[inline]
+    /// values are dropped and counted. Inlined always, into the light walks' AVX2 builds.
+    #[inline(always)]
     pub fn splat(&mut self, layer: usize, raster: glam::Vec2, value: Color) {
         if !value.is_finite() {
             self.dropped += 1;
             return;
         }
-        let (x, y) = (raster.x as u32, raster.y as u32);
-        if raster.x >= 0.0 && raster.y >= 0.0 && x < self.width && y < self.height {
+        if let Some(p) = self.pixel(raster) {
             let image = &mut self.layers[layer];
             if image.is_empty() {
                 image.resize((self.width * self.height) as usize, Color::ZERO);
             }
-            image[(y * self.width + x) as usize] += value;
+            image[p] += value;
         }
+    }
+
+    /// Asks the processor to bring `layer`'s pixel at `raster` into the cache, for a splat
+    /// that follows a visibility ray: the load then overlaps the ray instead of waiting after
+    /// it. A hint only; nothing is read or written.
+    #[inline(always)]
+    pub fn prefetch(&self, layer: usize, raster: glam::Vec2) {
+        #[cfg(target_arch = "x86_64")]
+        if let (Some(p), Some(image)) = (self.pixel(raster), self.layers.get(layer)) {
+            if let Some(pixel) = image.get(p) {
+                // SAFETY: a prefetch does not access memory architecturally; the pointer is
+                // in bounds of `image` anyway.
+                unsafe {
+                    std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
+                        (pixel as *const Color).cast(),
+                    )
+                }
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = (layer, raster);
     }
 }
 

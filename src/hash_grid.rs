@@ -19,6 +19,7 @@ pub struct HashGrid {
     indices: Vec<u32>,
     /// Bucket b's points are `indices[starts[b]..starts[b + 1]]`.
     starts: Vec<u32>,
+    /// The points' positions in the order of `indices`.
     positions: Vec<Vec3>,
 }
 
@@ -61,6 +62,12 @@ impl HashGrid {
             grid.indices[next[b as usize] as usize] = i as u32;
             next[b as usize] += 1;
         }
+        // The positions in bucket order, so that a query's distance tests read a bucket's
+        // points as one contiguous run instead of one cache miss each through `indices`
+        // (the loads were most of a query's time in `perf`).
+        let mut sorted: Vec<Vec3> = memory::reuse();
+        sorted.extend(grid.indices.iter().map(|&i| grid.positions[i as usize]));
+        memory::keep(std::mem::replace(&mut grid.positions, sorted));
         memory::keep(bucket_of);
         memory::keep(next);
         grid
@@ -88,9 +95,12 @@ impl HashGrid {
         (p - self.min) * self.inv_cell
     }
 
+    /// The bucket of a stored point's cell. Its cell coordinates are ≥ 0 (`min` is the
+    /// points' corner), so truncation is the floor: `floor` in the build, which runs in the
+    /// baseline build, was a call to libm's `floorf` per point.
     #[inline]
     fn bucket(&self, cell: Vec3) -> usize {
-        self.bucket_of(cell.floor().as_ivec3())
+        self.bucket_of(cell.as_ivec3())
     }
 
     #[inline]
@@ -98,11 +108,14 @@ impl HashGrid {
         let h = (c.x as u32).wrapping_mul(73_856_093)
             ^ (c.y as u32).wrapping_mul(19_349_663)
             ^ (c.z as u32).wrapping_mul(83_492_791);
-        h as usize % (self.starts.len() - 1)
+        // h · buckets / 2³² (Lemire, "Fast Random Integer Generation in an Interval", 2019):
+        // the modulo it replaces was an integer division, eight a query.
+        ((h as u64 * (self.starts.len() - 1) as u64) >> 32) as usize
     }
 
-    /// Calls `visit(i)` for every point `i` within the radius of `p` (each once).
-    #[inline]
+    /// Calls `visit(i)` for every point `i` within the radius of `p` (each once). Inlined
+    /// always, so that it is compiled into the callers' AVX2 walks (`crate::simd`).
+    #[inline(always)]
     pub fn query(&self, p: Vec3, mut visit: impl FnMut(usize)) {
         if self.positions.is_empty() || !p.is_finite() {
             return;
@@ -133,8 +146,9 @@ impl HashGrid {
             if k > 0 && buckets[k - 1] == b {
                 continue;
             }
-            for &i in &self.indices[self.starts[b] as usize..self.starts[b + 1] as usize] {
-                if (self.positions[i as usize] - p).length_squared() <= r2 {
+            let run = self.starts[b] as usize..self.starts[b + 1] as usize;
+            for (&i, q) in self.indices[run.clone()].iter().zip(&self.positions[run]) {
+                if (*q - p).length_squared() <= r2 {
                     visit(i as usize);
                 }
             }

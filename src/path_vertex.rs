@@ -414,18 +414,25 @@ impl Contribution {
 /// for this pass, divided by the number of light sub-paths (so a pass's light sub-paths add
 /// up to one sample per pixel of the splat image): w · β · f · |cos θ_s| · W_e cos θ_c / r² / N,
 /// with W_e cos θ_c = d²/cos³θ_c on the unit-pixel image plane ([`Camera::pdf_dir`]).
+///
+/// `landing(raster)` is called as soon as the pixel is known, before the BSDF is evaluated
+/// and the visibility ray traced, so that the caller can prefetch the splat buffer's pixel
+/// ([`crate::film::SplatBuffer::prefetch`]): a random pixel of an image larger than the L2
+/// cache, whose load was 8% of the light walk's time in `perf`.
 #[inline(always)]
 pub fn connect_to_camera(
     tracer: &mut Tracer,
     walk: &WalkSettings,
     v: &LightVertex,
     si: &SurfaceInteraction,
+    landing: impl FnOnce(Vec2),
 ) -> Option<(Vec2, Contribution)> {
     let (view, mis) = (&walk.view, &walk.mis);
     let c = view.connect(v.p)?;
     if !(c.pdf_dir > 0.0) {
         return None;
     }
+    landing(c.raster);
     let (f, _, pdf_rev) = si.eval_connection(v.wo, c.to_camera, TransportMode::Importance);
     if !(f.max_element() > 0.0) {
         return None;
@@ -718,16 +725,22 @@ fn camera_walk(
                 }
             }
             if let Some(m) = merging {
-                m.grid.query(si.p, |i| {
-                    let v = &m.vertices[i];
-                    if v.length + path.length > walk.max_depth {
-                        return;
-                    }
-                    if let Some(mut c) = merge(mis, &path, &si, wo, v) {
-                        c.value *= m.normalization;
-                        sink(Strategy::Merge { s: v.length + 1, t }, c);
-                    }
-                });
+                // Inlined into the AVX2 walk: out of line, this closure ran the baseline
+                // build (5% of `vcm`'s time).
+                m.grid.query(
+                    si.p,
+                    #[inline(always)]
+                    |i| {
+                        let v = &m.vertices[i];
+                        if v.length + path.length > walk.max_depth {
+                            return;
+                        }
+                        if let Some(mut c) = merge(mis, &path, &si, wo, v) {
+                            c.value *= m.normalization;
+                            sink(Strategy::Merge { s: v.length + 1, t }, c);
+                        }
+                    },
+                );
                 if m.first_vertex_only {
                     break;
                 }

@@ -52,3 +52,21 @@ fn detect() -> bool {
     );
     yes
 }
+
+/// Runs `f` compiled for AVX2 + FMA and the bit-manipulation set where the processor has them,
+/// else as built. `f` and what it calls must be `#[inline(always)]` to be compiled into the
+/// AVX2 copy (LLVM may inline a function into a caller with more features, never the other
+/// way): pass an `#[inline(always)]` closure whose body calls an `#[inline(always)]` function.
+#[inline(always)]
+pub fn with_avx2<R>(f: impl FnOnce() -> R) -> R {
+    #[cfg(target_arch = "x86_64")]
+    if has_avx2_fma() {
+        #[target_feature(enable = "avx2,fma,popcnt,lzcnt,bmi1,bmi2")]
+        unsafe fn avx2<R>(f: impl FnOnce() -> R) -> R {
+            f()
+        }
+        // SAFETY: the processor has AVX2, FMA and the bit-manipulation set (checked above).
+        return unsafe { avx2(f) };
+    }
+    f()
+}

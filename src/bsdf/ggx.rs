@@ -89,8 +89,10 @@ pub fn sample(reflectance: Color, alpha: f32, wo: Vec3, u: Vec2) -> Option<BsdfS
     })
 }
 
-/// Heitz 2018, listing 1: stretch, sample the projected hemisphere, unstretch.
-#[inline]
+/// Heitz 2018, listing 1: stretch, sample the projected hemisphere, unstretch. Inlined always,
+/// as [`sample`] is: left to LLVM it stayed a call into the baseline build (5.6% of `mis` on
+/// `glossy-corner` in `perf`).
+#[inline(always)]
 fn sample_visible_normal(alpha: f32, wo: Vec3, u: Vec2) -> Vec3 {
     let vh = Vec3::new(alpha * wo.x, alpha * wo.y, wo.z).normalize();
     let len2 = vh.x * vh.x + vh.y * vh.y;
@@ -101,9 +103,9 @@ fn sample_visible_normal(alpha: f32, wo: Vec3, u: Vec2) -> Vec3 {
     };
     let t2 = vh.cross(t1);
     let r = u.x.sqrt();
-    let phi = 2.0 * PI * u.y;
-    let p1 = r * phi.cos();
-    let mut p2 = r * phi.sin();
+    let (sin, cos) = crate::math::sin_cos_turns(u.y);
+    let p1 = r * cos;
+    let mut p2 = r * sin;
     let s = 0.5 * (1.0 + vh.z);
     p2 = (1.0 - s) * (1.0 - p1 * p1).max(0.0).sqrt() + s * p2;
     let nh = p1 * t1 + p2 * t2 + (1.0 - p1 * p1 - p2 * p2).max(0.0).sqrt() * vh;

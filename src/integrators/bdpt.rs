@@ -197,7 +197,9 @@ impl Integrator for Bdpt {
                 |tracer, v, si| {
                     store.push(*v);
                     // t = 1: s = length + 1 light vertices joined to the camera.
-                    if let Some((raster, c)) = connect_to_camera(tracer, &walk, v, si) {
+                    if let Some((raster, c)) = connect_to_camera(tracer, &walk, v, si, |raster| {
+                        ctx.splats.prefetch(0, raster)
+                    }) {
                         ctx.splats.splat(0, raster, c.weighted());
                         if let Some((w, u, len)) = layers.splat_layers(v.length + 1) {
                             ctx.splats.splat(w, raster, c.weighted());

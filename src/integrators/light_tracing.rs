@@ -62,7 +62,9 @@ impl Integrator for LightTracer {
                 // ran the baseline build (19% of `light`'s time).
                 #[inline(always)]
                 |tracer, v, si| {
-                    if let Some((raster, c)) = connect_to_camera(tracer, &walk, v, si) {
+                    if let Some((raster, c)) = connect_to_camera(tracer, &walk, v, si, |raster| {
+                        ctx.splats.prefetch(0, raster)
+                    }) {
                         ctx.splats.splat(0, raster, c.value);
                     }
                 },

@@ -369,6 +369,8 @@ impl Integrator for PhotonMapper {
 impl PhotonPass<'_> {
     /// The density estimate of `map` at x (reached from `wo` with throughput `beta`, `length`
     /// segments from the camera), split by the photons' kind into direct, caustic and indirect.
+    /// Inlined always, into [`PhotonPass::gather`]'s AVX2 build.
+    #[inline(always)]
     fn estimate(
         &self,
         map: &PhotonMap,
@@ -416,6 +418,26 @@ impl PhotonPass<'_> {
 
 impl CameraPhase for PhotonPass<'_> {
     fn radiance(
+        &self,
+        tracer: &mut Tracer,
+        sample: &CameraSample,
+        sampler: &mut Sampler,
+        out: &mut [Color],
+    ) {
+        crate::simd::with_avx2(
+            #[inline(always)]
+            || self.gather(tracer, sample, sampler, out),
+        )
+    }
+}
+
+impl PhotonPass<'_> {
+    /// The camera sample's estimate: the specular chain to the first diffuse vertex, then
+    /// the direct, caustic and indirect light there. Run in the AVX2 build
+    /// ([`crate::simd::with_avx2`]): in the baseline build the density estimates' grid lookups
+    /// called libm's `floorf`, and were a fifth of `photon`'s time outside any AVX2 code.
+    #[inline(always)]
+    fn gather(
         &self,
         tracer: &mut Tracer,
         sample: &CameraSample,

@@ -188,7 +188,11 @@ impl Integrator for Vcm {
                 |tracer, v, si| {
                     store.push(*v);
                     if connect {
-                        if let Some((raster, c)) = connect_to_camera(tracer, &walk, v, si) {
+                        if let Some((raster, c)) =
+                            connect_to_camera(tracer, &walk, v, si, |raster| {
+                                ctx.splats.prefetch(IMAGE, raster)
+                            })
+                        {
                             ctx.splats.splat(IMAGE, raster, c.weighted());
                             ctx.splats.splat(CONNECTION, raster, c.weighted());
                         }

@@ -154,7 +154,9 @@ impl Integrator for Vpl {
 
 impl VplPass<'_> {
     /// Light from every VPL reflected at x (reached from `wo` with throughput `beta`, `length`
-    /// segments from the camera) towards the camera, with the geometry term clamped.
+    /// segments from the camera) towards the camera, with the geometry term clamped. Inlined
+    /// always, into [`VplPass::shade`]'s AVX2 build.
+    #[inline(always)]
     fn gather(
         &self,
         tracer: &mut Tracer,
@@ -208,6 +210,7 @@ impl VplPass<'_> {
 
     /// Kollig and Keller's compensation at x: BSDF-sampled bounces, each carrying the fraction
     /// max(0, 1 − b/G) that clamping took from the light the surface it meets reflects back.
+    #[inline(always)]
     fn compensation(
         &self,
         tracer: &mut Tracer,
@@ -256,6 +259,26 @@ impl VplPass<'_> {
 
 impl CameraPhase for VplPass<'_> {
     fn radiance(
+        &self,
+        tracer: &mut Tracer,
+        sample: &CameraSample,
+        sampler: &mut Sampler,
+        out: &mut [Color],
+    ) {
+        crate::simd::with_avx2(
+            #[inline(always)]
+            || self.shade(tracer, sample, sampler, out),
+        )
+    }
+}
+
+impl VplPass<'_> {
+    /// The camera sample's estimate: the specular chain to the first diffuse vertex, then
+    /// direct light, the VPLs' light and the clamping's compensation there. Run in the AVX2
+    /// build ([`crate::simd::with_avx2`]): in the baseline build the loop over the VPLs (a BSDF
+    /// evaluation at both ends of every connection) was 47% of `vpl`'s time.
+    #[inline(always)]
+    fn shade(
         &self,
         tracer: &mut Tracer,
         sample: &CameraSample,

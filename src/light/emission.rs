@@ -50,7 +50,9 @@ pub struct EmissionSample {
 }
 
 /// Samples an emitted ray: `u_select` picks the light, `u_pos` the point, `u_dir` the direction.
-#[inline]
+/// Inlined always, into the light walk's AVX2 build (`crate::simd`): a call, it ran the
+/// baseline build (3.3% of `light`'s time on `cornell-box` in `perf`).
+#[inline(always)]
 pub fn sample_le(
     scene: &Scene,
     u_select: Vec2,

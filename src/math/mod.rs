@@ -3,10 +3,12 @@
 
 mod frame;
 mod icosphere;
+mod trig;
 mod warp;
 
 pub use frame::Frame;
 pub use icosphere::{icosphere, IndexedMesh};
+pub use trig::{sin_cos_quarter_pi, sin_cos_turns};
 pub use warp::*;
 
 use glam::Vec3;

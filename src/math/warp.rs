@@ -1,5 +1,6 @@
 //! Warps from the unit square to directions and points, each beside its density.
 
+use super::trig::{sin_cos_quarter_pi, sin_cos_turns};
 use glam::{Vec2, Vec3};
 use std::f32::consts::{FRAC_1_PI, PI};
 
@@ -10,12 +11,15 @@ pub fn square_to_disk(u: Vec2) -> Vec2 {
     if o.x == 0.0 && o.y == 0.0 {
         return Vec2::ZERO;
     }
-    let (r, theta) = if o.x.abs() > o.y.abs() {
-        (o.x, (PI / 4.0) * (o.y / o.x))
+    // θ = π/4 · o.y/o.x, or π/2 − π/4 · o.x/o.y, whose cosine and sine are the sine and
+    // cosine of π/4 · o.x/o.y.
+    if o.x.abs() > o.y.abs() {
+        let (sin, cos) = sin_cos_quarter_pi(o.y / o.x);
+        o.x * Vec2::new(cos, sin)
     } else {
-        (o.y, PI / 2.0 - (PI / 4.0) * (o.x / o.y))
-    };
-    r * Vec2::new(theta.cos(), theta.sin())
+        let (sin, cos) = sin_cos_quarter_pi(o.x / o.y);
+        o.y * Vec2::new(sin, cos)
+    }
 }
 
 /// Cosine-weighted hemisphere around +z (Malley's method); pdf = cos θ / π.
@@ -36,8 +40,8 @@ pub fn cosine_hemisphere_pdf(cos_theta: f32) -> f32 {
 pub fn square_to_uniform_sphere(u: Vec2) -> Vec3 {
     let z = 1.0 - 2.0 * u.x;
     let r = (1.0 - z * z).max(0.0).sqrt();
-    let phi = 2.0 * PI * u.y;
-    Vec3::new(r * phi.cos(), r * phi.sin(), z)
+    let (sin, cos) = sin_cos_turns(u.y);
+    Vec3::new(r * cos, r * sin, z)
 }
 
 pub const UNIFORM_SPHERE_PDF: f32 = 1.0 / (4.0 * PI);
@@ -47,8 +51,8 @@ pub const UNIFORM_SPHERE_PDF: f32 = 1.0 / (4.0 * PI);
 pub fn square_to_uniform_cone(u: Vec2, cos_max: f32) -> Vec3 {
     let z = 1.0 - u.x * (1.0 - cos_max);
     let r = (1.0 - z * z).max(0.0).sqrt();
-    let phi = 2.0 * PI * u.y;
-    Vec3::new(r * phi.cos(), r * phi.sin(), z)
+    let (sin, cos) = sin_cos_turns(u.y);
+    Vec3::new(r * cos, r * sin, z)
 }
 
 #[inline]
