@@ -31,9 +31,10 @@ pub fn return_freed_memory_promptly() {
 }
 
 /// How many emptied vectors are kept for the next pass: a pass of `photon` with a caustic map
-/// leaves eleven (the traced photons, two maps' photons, positions, indices and bucket starts,
-/// and its grid builds' two scratch arrays), `vcm` six.
-const KEPT_VECTORS: usize = 12;
+/// leaves twelve (the traced photons, two maps' photons, positions as given and in bucket
+/// order, indices and bucket starts, and its grid builds' two scratch arrays), `vcm` seven;
+/// four to spare.
+const KEPT_VECTORS: usize = 16;
 
 /// Emptied vectors with their memory, each a `Vec<T>` of some `T`, for the next pass's
 /// [`reuse`]. One store for the process, not one per thread: a session's passes run on

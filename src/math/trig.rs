@@ -24,7 +24,10 @@ pub fn sin_cos_quarter_pi(q: f32) -> (f32, f32) {
 #[inline(always)]
 pub fn sin_cos_turns(turns: f32) -> (f32, f32) {
     let quarters = 4.0 * turns;
-    let k = quarters.round();
+    // Rounded to the nearest integer by adding and taking away 1.5 · 2²³ (exact for |x| < 2²²):
+    // `f32::round` is a call to libm's `roundf` in the baseline x86-64 build.
+    const ROUNDER: f32 = 12_582_912.0;
+    let k = (quarters + ROUNDER) - ROUNDER;
     let (s, c) = sin_cos_quarter_pi(2.0 * (quarters - k));
     // sin and cos of (θ + kπ/2): swap for odd k, negate by the quadrant.
     let (s, c) = if (k as i32) & 1 == 0 { (s, c) } else { (c, -s) };
@@ -40,10 +43,10 @@ mod tests {
     use super::*;
 
     /// Against f64's sin and cos on a dense grid of each function's domain: within 2.5e-7 of
-    /// the exact value (the f32 result's own rounding is up to 6e-8 near 1), and sin² + cos²
-    /// within 5e-7 of one.
+    /// the exact value in absolute terms (the f32 result's own rounding is up to 6e-8 near 1),
+    /// and sin² + cos² within 5e-7 of one.
     #[test]
-    fn match_f64_sin_and_cos_to_a_few_ulps() {
+    fn match_f64_sin_and_cos_within_2_5e_7() {
         let n = 1 << 20;
         let mut worst = 0.0f64;
         for i in 0..=n {
@@ -59,7 +62,8 @@ mod tests {
             worst = worst.max((s as f64 - a.sin()).abs().max((c as f64 - a.cos()).abs()));
         }
         assert!(worst < 2.5e-7, "largest error {worst:e}");
-        // The quadrants' signs and exact values where the rotation alone decides them.
+        // Exact values where the rotation alone decides them (`==` takes either sign of
+        // zero; no caller depends on it).
         assert_eq!(sin_cos_turns(0.0), (0.0, 1.0));
         assert_eq!(sin_cos_turns(0.25), (1.0, 0.0));
         assert_eq!(sin_cos_turns(0.5), (0.0, -1.0));
