@@ -28,8 +28,11 @@ impl HashGrid {
     pub fn build(positions: Vec<Vec3>, radius: f32) -> Self {
         let radius = radius.max(1e-30);
         let inv_cell = 0.5 / radius;
+        // The corner of the finite points only: one infinite point would put every other
+        // point's cell at infinity, all in one bucket, and make each query read them all.
         let min = positions
             .iter()
+            .filter(|p| p.is_finite())
             .fold(Vec3::splat(f32::INFINITY), |m, p| m.min(*p));
         let buckets = positions.len().max(1);
         // Every array comes from the last pass's grid where there was one (`memory::reuse`):
@@ -97,7 +100,9 @@ impl HashGrid {
 
     /// The bucket of a stored point's cell. Its cell coordinates are ≥ 0 (`min` is the
     /// points' corner), so truncation is the floor: `floor` in the build, which runs in the
-    /// baseline build, was a call to libm's `floorf` per point.
+    /// baseline build, was a call to libm's `floorf` per point. Coordinates beyond i32's
+    /// range saturate (far points share a cell; the distance test still tells them apart), and
+    /// a non-finite point's never matter: no query is within the radius of it.
     #[inline]
     fn bucket(&self, cell: Vec3) -> usize {
         self.bucket_of(cell.as_ivec3())
@@ -138,7 +143,9 @@ impl HashGrid {
                 step.y * ((k >> 1) & 1) as i32,
                 step.z * ((k >> 2) & 1) as i32,
             );
-            *bucket = self.bucket_of(b0 + offset);
+            // Wrapping: a saturated cell's neighbour past i32::MAX is any bucket at all, and
+            // the points within r of `p` share its saturated cell in any case.
+            *bucket = self.bucket_of(b0.wrapping_add(offset));
         }
         buckets.sort_unstable();
         let r2 = self.radius * self.radius;
@@ -185,16 +192,92 @@ mod tests {
                 } else {
                     r3() * 2.4 - 1.2
                 };
-                let mut found = Vec::new();
-                grid.query(p, |i| found.push(i));
-                found.sort_unstable();
-                let expected: Vec<usize> = (0..points.len())
-                    .filter(|&i| (points[i] - p).length_squared() <= radius * radius)
-                    .collect();
-                assert_eq!(found, expected, "radius {radius}, query {q}");
+                let found = query_matches_brute_force(&grid, &points, p);
+                assert!(
+                    q % 4 != 0 || found > 0,
+                    "radius {radius}, query {q} finds itself"
+                );
             }
         }
         let empty = HashGrid::build(Vec::new(), 0.1);
         empty.query(Vec3::ZERO, |_| panic!("nothing to find"));
+    }
+
+    /// Cells past i32's range (points 1e4 apart at a radius of 1e-6: cell coordinates up to
+    /// 1e10, and queries far below the points' corner, down to −1.5e10): queries still find
+    /// exactly the points within the radius, without an overflow (a panic where overflow
+    /// checks are on, as in `cargo test`).
+    #[test]
+    fn cells_past_the_integer_range_are_handled() {
+        let mut rng = Pcg32::new(5, 6);
+        let mut r3 = || Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
+        let radius = 1e-6;
+        let mut points: Vec<Vec3> = Vec::new();
+        for _ in 0..500 {
+            let p = (r3() * 2.0 - 1.0) * 1e4;
+            points.push(p);
+            points.push(p + Vec3::new(0.0, 0.0, 0.5e-3)); // rounds to p or an ulp (≫ r) away
+            points.push(p); // the same point again: found
+        }
+        check_queries(
+            &points,
+            radius,
+            (0..points.len()).step_by(3),
+            Vec3::splat(2e4),
+        );
+    }
+
+    /// Infinite and NaN points (which no query is within the radius of) leave the others
+    /// spread over the buckets: one infinite point used to move the grid's corner to −∞, put
+    /// every cell at +∞, and so every point into one bucket that each query read whole.
+    #[test]
+    fn non_finite_points_do_not_crowd_the_grid() {
+        let mut rng = Pcg32::new(7, 8);
+        let mut points: Vec<Vec3> = (0..2000)
+            .map(|_| Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()))
+            .collect();
+        points.push(Vec3::splat(f32::NEG_INFINITY));
+        points.push(Vec3::new(f32::NAN, 0.5, 0.5));
+        points.push(Vec3::splat(f32::INFINITY));
+        let grid = check_queries(&points, 0.02, 0..2000, Vec3::splat(3.0));
+        let largest = grid.starts.windows(2).map(|w| w[1] - w[0]).max().unwrap();
+        assert!(
+            largest < 20,
+            "a bucket holds {largest} of {} points",
+            points.len()
+        );
+    }
+
+    /// Queries at `points[i]` for each i of `at`, and as far again at `points[i] − away`,
+    /// each finding exactly what a brute-force search finds; returns the grid.
+    fn check_queries(
+        points: &[Vec3],
+        radius: f32,
+        at: impl Iterator<Item = usize>,
+        away: Vec3,
+    ) -> HashGrid {
+        let grid = HashGrid::build(points.to_vec(), radius);
+        for q in at {
+            assert!(
+                query_matches_brute_force(&grid, points, points[q]) > 0,
+                "query {q}"
+            );
+            query_matches_brute_force(&grid, points, points[q] - away);
+        }
+        grid
+    }
+
+    /// Asserts that a query at `p` finds exactly the points a brute-force search finds within
+    /// the grid's radius, each once; returns how many.
+    fn query_matches_brute_force(grid: &HashGrid, points: &[Vec3], p: Vec3) -> usize {
+        let r2 = grid.radius() * grid.radius();
+        let mut found = Vec::new();
+        grid.query(p, |i| found.push(i));
+        found.sort_unstable();
+        let expected: Vec<usize> = (0..points.len())
+            .filter(|&i| (points[i] - p).length_squared() <= r2)
+            .collect();
+        assert_eq!(found, expected, "query at {p}, radius {}", grid.radius());
+        found.len()
     }
 }

@@ -319,21 +319,10 @@ pub fn trace_light_subpath<V: FnMut(&mut Tracer, &LightVertex, &SurfaceInteracti
     walk: &WalkSettings,
     visit: V,
 ) -> Option<EmissionSample> {
-    #[cfg(target_arch = "x86_64")]
-    if crate::simd::has_avx2_fma() {
-        #[target_feature(enable = "avx2,fma,popcnt,lzcnt,bmi1,bmi2")]
-        unsafe fn avx2<V: FnMut(&mut Tracer, &LightVertex, &SurfaceInteraction)>(
-            tracer: &mut Tracer,
-            sampler: &mut Sampler,
-            walk: &WalkSettings,
-            visit: V,
-        ) -> Option<EmissionSample> {
-            light_subpath(tracer, sampler, walk, visit)
-        }
-        // SAFETY: the processor has AVX2 and FMA (checked just above).
-        return unsafe { avx2(tracer, sampler, walk, visit) };
-    }
-    light_subpath(tracer, sampler, walk, visit)
+    crate::simd::with_avx2(
+        #[inline(always)]
+        || light_subpath(tracer, sampler, walk, visit),
+    )
 }
 
 /// [`trace_light_subpath`]'s walk, compiled twice (with and without AVX2 + FMA: see
@@ -649,24 +638,10 @@ pub fn camera_strategies<S: FnMut(Strategy, Contribution)>(
     merging: Option<&Merging>,
     sink: S,
 ) {
-    #[cfg(target_arch = "x86_64")]
-    if crate::simd::has_avx2_fma() {
-        #[target_feature(enable = "avx2,fma,popcnt,lzcnt,bmi1,bmi2")]
-        unsafe fn avx2<S: FnMut(Strategy, Contribution)>(
-            tracer: &mut Tracer,
-            sampler: &mut Sampler,
-            walk: &WalkSettings,
-            dir: Vec3,
-            light_path: &[LightVertex],
-            merging: Option<&Merging>,
-            sink: S,
-        ) {
-            camera_walk(tracer, sampler, walk, dir, light_path, merging, sink)
-        }
-        // SAFETY: the processor has AVX2 and FMA (checked just above).
-        return unsafe { avx2(tracer, sampler, walk, dir, light_path, merging, sink) };
-    }
-    camera_walk(tracer, sampler, walk, dir, light_path, merging, sink)
+    crate::simd::with_avx2(
+        #[inline(always)]
+        || camera_walk(tracer, sampler, walk, dir, light_path, merging, sink),
+    )
 }
 
 /// [`camera_strategies`]' walk, compiled with and without AVX2 + FMA.

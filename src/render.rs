@@ -95,20 +95,10 @@ impl CameraPass<'_> {
     /// every layer are per-sample costs that show on scenes with short paths (veach-mis: 15%
     /// of `mis`).
     fn band(&self, tracer: &mut Tracer, band: &mut crate::film::Band) -> u64 {
-        #[cfg(target_arch = "x86_64")]
-        if crate::simd::has_avx2_fma() {
-            #[target_feature(enable = "avx2,fma,popcnt,lzcnt,bmi1,bmi2")]
-            unsafe fn avx2(
-                p: &CameraPass,
-                tracer: &mut Tracer,
-                band: &mut crate::film::Band,
-            ) -> u64 {
-                p.each_pixel(tracer, band)
-            }
-            // SAFETY: the processor has AVX2, FMA and the bit-manipulation set (checked above).
-            return unsafe { avx2(self, tracer, band) };
-        }
-        self.each_pixel(tracer, band)
+        crate::simd::with_avx2(
+            #[inline(always)]
+            || self.each_pixel(tracer, band),
+        )
     }
 
     #[inline(always)]

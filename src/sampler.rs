@@ -118,14 +118,18 @@ impl Sampler {
         let mut k = 0;
         #[cfg(target_arch = "x86_64")]
         if self.kind == SamplerKind::Sobol && crate::simd::has_avx2_fma() {
-            while k + 4 <= N {
+            // A tail of two or three pairs takes one more call and drops the lanes it does not
+            // need: the lanes run side by side, so two pairs from one call cost less than two
+            // scalar chains (a light sub-path's vertex draws two pairs, its start three).
+            while k + 2 <= N {
                 // SAFETY: the processor has AVX2 (checked just above).
                 let four = unsafe {
                     x86::sobol_4x2d(self.pixel_hash, self.index_reversed, self.dimension)
                 };
-                out[k..k + 4].copy_from_slice(&four);
-                self.dimension += 8;
-                k += 4;
+                let take = (N - k).min(4);
+                out[k..k + take].copy_from_slice(&four[..take]);
+                self.dimension += 2 * take as u32;
+                k += take;
             }
         }
         for v in &mut out[k..] {
@@ -454,6 +458,27 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// Every length of array, including the tails of one to three pairs that take part of a
+    /// four-pair call, gives `next_2d`'s numbers and leaves the stream where `next_2d` would.
+    #[test]
+    fn arrays_of_every_length_continue_the_sequential_stream() {
+        fn check<const N: usize>() {
+            for index in [0u64, 5, 1 << 19] {
+                let mut s = Sampler::new(SamplerKind::Sobol, 9, 4242, index);
+                let mut t = Sampler::new(SamplerKind::Sobol, 9, 4242, index);
+                let a: [Vec2; N] = s.next_2d_array();
+                let b: Vec<Vec2> = (0..N).map(|_| t.next_2d()).collect();
+                assert_eq!(a.to_vec(), b, "N = {N}, index {index}");
+                assert_eq!(s.next_2d(), t.next_2d(), "after N = {N}, index {index}");
+            }
+        }
+        check::<1>();
+        check::<2>();
+        check::<3>();
+        check::<5>();
+        check::<7>();
     }
 
     #[test]

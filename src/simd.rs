@@ -57,6 +57,11 @@ fn detect() -> bool {
 /// else as built. `f` and what it calls must be `#[inline(always)]` to be compiled into the
 /// AVX2 copy (LLVM may inline a function into a caller with more features, never the other
 /// way): pass an `#[inline(always)]` closure whose body calls an `#[inline(always)]` function.
+///
+/// Every walk that runs through here (the path tracer's, the light and camera sub-paths', a
+/// band of camera samples, `photon`'s and `vpl`'s camera phases) is its own copy of `avx2`,
+/// but `perf report` names each `bidirlab::simd::with_avx2::avx2`; `perf annotate` on one
+/// shows which walk it is by the source lines inlined into it.
 #[inline(always)]
 pub fn with_avx2<R>(f: impl FnOnce() -> R) -> R {
     #[cfg(target_arch = "x86_64")]

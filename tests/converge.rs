@@ -465,11 +465,15 @@ fn zero_error_runs_write_no_nan() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
-/// A pass longer than a turn: `vcm` tracing 300 000 light sub-paths a pass at 16×16 needs far
-/// more than the 50 ms turns `run_all` takes, and a pause ends a pass unfinished (its light
-/// phase comes before any pixel gets a sample). Each turn that renders nothing goes on until a
-/// pass is done, so the runs finish with their checkpoints instead of being cut short for
-/// ever (the report once hung on `door` this way under load).
+/// A pass longer than a turn: `vcm` tracing 120 000 light sub-paths a pass at 16×16 takes
+/// about 0.19 s on the two cores of the Zen 1 machine (`bidirlab render cornell-box -i vcm
+/// --width 16 --height 16 --param light_paths=120000 --spp 10`), nearly four of the 50 ms turns
+/// `run_all` takes, and a pause ends a pass unfinished (its light phase comes before any pixel
+/// gets a sample). Each turn that renders nothing goes on until a pass is done, so the runs
+/// finish with their checkpoints instead of being cut short for ever (the report once hung on
+/// `door` this way under load). Not longer: the first pass must end within half of `time`, and
+/// 300 000 light sub-paths (0.49 s a pass alone) took longer than that while the file's other
+/// tests shared the two cores, failing with "one pass ... takes more than 0.799 s".
 #[test]
 fn passes_longer_than_a_turn_still_progress() {
     let _timing = timing_lock();
@@ -479,7 +483,7 @@ fn passes_longer_than_a_turn_still_progress() {
         time: 1.5,
         checkpoints: MIN_CHECKPOINTS,
     };
-    let runs: Vec<(String, RenderSettings)> = [("mis", None), ("vcm", Some("300000"))]
+    let runs: Vec<(String, RenderSettings)> = [("mis", None), ("vcm", Some("120000"))]
         .into_iter()
         .map(|(name, paths)| {
             let mut s = RenderSettings::new(name, 16, 16);

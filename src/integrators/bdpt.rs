@@ -197,11 +197,20 @@ impl Integrator for Bdpt {
                 |tracer, v, si| {
                     store.push(*v);
                     // t = 1: s = length + 1 light vertices joined to the camera.
-                    if let Some((raster, c)) = connect_to_camera(tracer, &walk, v, si, |raster| {
-                        ctx.splats.prefetch(0, raster)
-                    }) {
+                    let strategy_layers = layers.splat_layers(v.length + 1);
+                    // Every layer the splat adds to is prefetched, not only the image: each is
+                    // a random pixel of an image as large as the film.
+                    let prefetch = |raster| {
+                        ctx.splats.prefetch(0, raster);
+                        if let Some((w, u, len)) = strategy_layers {
+                            for layer in [w, u, len] {
+                                ctx.splats.prefetch(layer, raster);
+                            }
+                        }
+                    };
+                    if let Some((raster, c)) = connect_to_camera(tracer, &walk, v, si, prefetch) {
                         ctx.splats.splat(0, raster, c.weighted());
-                        if let Some((w, u, len)) = layers.splat_layers(v.length + 1) {
+                        if let Some((w, u, len)) = strategy_layers {
                             ctx.splats.splat(w, raster, c.weighted());
                             ctx.splats.splat(u, raster, c.value);
                             ctx.splats.splat(len, raster, c.weighted());

@@ -148,31 +148,14 @@ impl CameraPhase for PathTracer {
         out: &mut [Color],
     ) {
         let (origin, dir, skip) = (sample.origin, sample.dir, NO_TRIANGLE);
-        #[cfg(target_arch = "x86_64")]
-        if crate::simd::has_avx2_fma() {
-            // SAFETY: the processor has AVX2 and FMA (checked just above).
-            return unsafe { self.walk_avx2(tracer, origin, dir, skip, sampler, out) };
-        }
-        self.walk(tracer, origin, dir, skip, sampler, out)
+        crate::simd::with_avx2(
+            #[inline(always)]
+            || self.walk(tracer, origin, dir, skip, sampler, out),
+        )
     }
 }
 
 impl PathTracer {
-    /// [`PathTracer::walk`] compiled for AVX2 + FMA (see [`crate::simd`]).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma,popcnt,lzcnt,bmi1,bmi2")]
-    fn walk_avx2(
-        &self,
-        tracer: &mut Tracer,
-        origin: Vec3,
-        dir: Vec3,
-        skip: u32,
-        sampler: &mut Sampler,
-        out: &mut [Color],
-    ) {
-        self.walk(tracer, origin, dir, skip, sampler, out)
-    }
-
     /// The random walk itself (see the module comment).
     #[inline(always)]
     fn walk(

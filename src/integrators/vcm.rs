@@ -190,7 +190,8 @@ impl Integrator for Vcm {
                     if connect {
                         if let Some((raster, c)) =
                             connect_to_camera(tracer, &walk, v, si, |raster| {
-                                ctx.splats.prefetch(IMAGE, raster)
+                                ctx.splats.prefetch(IMAGE, raster);
+                                ctx.splats.prefetch(CONNECTION, raster);
                             })
                         {
                             ctx.splats.splat(IMAGE, raster, c.weighted());
