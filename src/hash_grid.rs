@@ -28,8 +28,11 @@ impl HashGrid {
     pub fn build(positions: Vec<Vec3>, radius: f32) -> Self {
         let radius = radius.max(1e-30);
         let inv_cell = 0.5 / radius;
-        // The corner of the finite points only: one infinite point would put every other
-        // point's cell at infinity, all in one bucket, and make each query read them all.
+        // The corner of the finite points only. A −∞ coordinate would put every other point's
+        // cell at +∞, all in one bucket that each query reads whole; a NaN (`Vec3::min` keeps
+        // the second operand when the comparison fails) would reset the corner to the next
+        // point, leaving earlier points below it with negative cells, where the truncation
+        // below is not the query's floor and their merges go missing.
         let min = positions
             .iter()
             .filter(|p| p.is_finite())
@@ -101,8 +104,12 @@ impl HashGrid {
     /// The bucket of a stored point's cell. Its cell coordinates are ≥ 0 (`min` is the
     /// points' corner), so truncation is the floor: `floor` in the build, which runs in the
     /// baseline build, was a call to libm's `floorf` per point. Coordinates beyond i32's
-    /// range saturate (far points share a cell; the distance test still tells them apart), and
-    /// a non-finite point's never matter: no query is within the radius of it.
+    /// range saturate (such points share a cell, and the distance test tells them apart), and
+    /// a non-finite point's never matter: no query is within the radius of it. Limit: cell
+    /// coordinates above about 2²⁴ are computed in f32 with a spacing over one cell, so at
+    /// a radius below about 3e-8 of the points' extent two points within r can land two cells
+    /// apart and a merge is missed. Scene-derived radii (0.003 of the scene's radius, shrinking
+    /// as i^−0.125) are far above that; a fix would compute cells in f64.
     #[inline]
     fn bucket(&self, cell: Vec3) -> usize {
         self.bucket_of(cell.as_ivec3())
@@ -143,8 +150,9 @@ impl HashGrid {
                 step.y * ((k >> 1) & 1) as i32,
                 step.z * ((k >> 2) & 1) as i32,
             );
-            // Wrapping: a saturated cell's neighbour past i32::MAX is any bucket at all, and
-            // the points within r of `p` share its saturated cell in any case.
+            // Wrapping: only a query more than 2³¹ cells below the corner has `b0` at
+            // i32::MIN (a saturated cell's fraction is 0, so its step is −1), and no stored
+            // point is within r of it; without the wrap, `cargo test`'s overflow checks panic.
             *bucket = self.bucket_of(b0.wrapping_add(offset));
         }
         buckets.sort_unstable();
@@ -204,9 +212,10 @@ mod tests {
     }
 
     /// Cells past i32's range (points 1e4 apart at a radius of 1e-6: cell coordinates up to
-    /// 1e10, and queries far below the points' corner, down to −1.5e10): queries still find
+    /// 1e10, and queries far below the points' corner, down to −1e10): queries still find
     /// exactly the points within the radius, without an overflow (a panic where overflow
-    /// checks are on, as in `cargo test`).
+    /// checks are on, as in `cargo test`; `cargo test --release` wraps, so there this test
+    /// guards only the answers).
     #[test]
     fn cells_past_the_integer_range_are_handled() {
         let mut rng = Pcg32::new(5, 6);
@@ -228,18 +237,21 @@ mod tests {
     }
 
     /// Infinite and NaN points (which no query is within the radius of) leave the others
-    /// spread over the buckets: one infinite point used to move the grid's corner to −∞, put
-    /// every cell at +∞, and so every point into one bucket that each query read whole.
+    /// spread over the buckets and found: one −∞ point used to move the grid's corner to −∞,
+    /// put every cell at +∞, and so every point into one bucket that each query read whole;
+    /// a NaN point between two groups reset the corner to the second group's, so that the
+    /// first group's cells were negative, truncated the wrong way, and its merges missed.
     #[test]
-    fn non_finite_points_do_not_crowd_the_grid() {
+    fn non_finite_points_do_not_crowd_or_hide_the_others() {
         let mut rng = Pcg32::new(7, 8);
-        let mut points: Vec<Vec3> = (0..2000)
-            .map(|_| Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()))
-            .collect();
-        points.push(Vec3::splat(f32::NEG_INFINITY));
+        let mut r3 = || Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
+        let mut points: Vec<Vec3> = (0..1000).map(|_| r3() - 1.0).collect();
         points.push(Vec3::new(f32::NAN, 0.5, 0.5));
+        points.extend((0..1000).map(|_| r3()));
+        points.push(Vec3::splat(f32::NEG_INFINITY));
         points.push(Vec3::splat(f32::INFINITY));
-        let grid = check_queries(&points, 0.02, 0..2000, Vec3::splat(3.0));
+        let finite = (0..2001).filter(|&i| i != 1000);
+        let grid = check_queries(&points, 0.02, finite, Vec3::splat(3.0));
         let largest = grid.starts.windows(2).map(|w| w[1] - w[0]).max().unwrap();
         assert!(
             largest < 20,

@@ -460,10 +460,14 @@ mod tests {
         }
     }
 
-    /// Every length of array, including the tails of one to three pairs that take part of a
-    /// four-pair call, gives `next_2d`'s numbers and leaves the stream where `next_2d` would.
+    /// Arrays of one to eight pairs, including the tails of two or three pairs that take part
+    /// of a four-pair call, give `next_2d`'s numbers and leave the stream where `next_2d` would.
+    /// Without AVX2 both sides are the scalar stream, and the test says so.
     #[test]
-    fn arrays_of_every_length_continue_the_sequential_stream() {
+    fn arrays_of_any_length_continue_the_sequential_stream() {
+        if !crate::simd::has_avx2_fma() {
+            eprintln!("NOTICE: no AVX2 on this processor: next_2d_array is the scalar stream");
+        }
         fn check<const N: usize>() {
             for index in [0u64, 5, 1 << 19] {
                 let mut s = Sampler::new(SamplerKind::Sobol, 9, 4242, index);
@@ -471,14 +475,18 @@ mod tests {
                 let a: [Vec2; N] = s.next_2d_array();
                 let b: Vec<Vec2> = (0..N).map(|_| t.next_2d()).collect();
                 assert_eq!(a.to_vec(), b, "N = {N}, index {index}");
+                assert_eq!(s.dimension, t.dimension, "N = {N}, index {index}");
                 assert_eq!(s.next_2d(), t.next_2d(), "after N = {N}, index {index}");
             }
         }
         check::<1>();
         check::<2>();
         check::<3>();
+        check::<4>();
         check::<5>();
+        check::<6>();
         check::<7>();
+        check::<8>();
     }
 
     #[test]

@@ -488,7 +488,9 @@ fn passes_longer_than_a_turn_still_progress() {
         .map(|(name, paths)| {
             let mut s = RenderSettings::new(name, 16, 16);
             if let Some(p) = paths {
+                // Two threads, so that the pass is as long on a many-core host as measured.
                 s = s.with_param("light_paths", p);
+                s.threads = 2;
             }
             (name.to_string(), s)
         })
