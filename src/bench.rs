@@ -11,7 +11,7 @@ use crate::math::square_to_uniform_sphere;
 use crate::render::{record_rays, PassContext};
 use crate::sampler::{Pcg32, SamplerKind};
 use crate::scene::{Material, Scene, SceneBuilder};
-use crate::session::{render_blocking, RenderSettings};
+use crate::session::{render_blocking, RenderSettings, Stats};
 use crate::tracer::LoggedRay;
 use crate::Color;
 use glam::{Vec2, Vec3};
@@ -278,6 +278,24 @@ pub struct IntegratorFigures {
     pub splat_share: f64,
 }
 
+/// One render of `integrator` for `seconds`, with seed `seed`: its statistics.
+pub fn timed_render(
+    scene: &Arc<Scene>,
+    integrator: &str,
+    params: &[(String, String)],
+    size: (u32, u32),
+    seconds: f64,
+    seed: u64,
+    threads: usize,
+) -> Result<Stats, String> {
+    let mut s = RenderSettings::new(integrator, size.0, size.1);
+    s.params = params.to_vec();
+    s.time_limit = Some(seconds);
+    s.seed = seed;
+    s.threads = threads;
+    Ok(render_blocking(scene.clone(), s)?.1)
+}
+
 /// Renders `seconds` of `integrator` (median of `repeats`), then replays its rays of one
 /// single-threaded pass at `replay_width`² to split its time into tracing and the rest.
 pub fn measure_integrator(
@@ -292,12 +310,7 @@ pub fn measure_integrator(
     let (mut sps, mut lps, mut rps) = (Vec::new(), Vec::new(), Vec::new());
     let mut shares = [Vec::new(), Vec::new(), Vec::new()];
     for r in 0..repeats.max(1) {
-        let mut s = RenderSettings::new(integrator, size.0, size.1);
-        s.params = params.to_vec();
-        s.time_limit = Some(seconds);
-        s.seed = r as u64;
-        s.threads = threads;
-        let (_, st) = render_blocking(scene.clone(), s)?;
+        let st = timed_render(scene, integrator, params, size, seconds, r as u64, threads)?;
         sps.push(st.samples_per_second());
         lps.push(st.light_paths_per_second());
         rps.push(st.rays_per_second());

@@ -393,43 +393,88 @@ def run_check(args, tmpdir):
     return res
 
 
-def run_timings(args, tmpdir):
-    variants = [v.strip() for v in args.variants.split(",") if v.strip()]
-    spp_map = _parse_spp(args.spp, variants)
-    results = []
-    for variant in variants:
-        spp = spp_map[variant]
-        mi, dr, threads = _set_variant(variant, args.threads)
-        scene_dict, info = gltf_to_mitsuba_dict(args.scene, tmpdir, max_depth=args.max_depth, spp=spp,
-                                             rr_depth=args.rr_depth, integrator=args.integrator)
+class Timed:
+    """One variant's scene, loaded (and, for llvm, its kernels compiled by an untimed render),
+    ready to be timed one render at a time."""
+
+    def __init__(self, args, tmpdir, variant, spp):
+        self.variant, self.spp = variant, spp
+        self.mi, self.dr, self.threads = _set_variant(variant, args.threads)
+        scene_dict, self.info = gltf_to_mitsuba_dict(args.scene, tmpdir, max_depth=args.max_depth, spp=spp,
+                                                  rr_depth=args.rr_depth, integrator=args.integrator)
         t0 = time.perf_counter()
-        scene = mi.load_dict(scene_dict)
-        load_s = time.perf_counter() - t0
-        warm = None
+        self.scene = self.mi.load_dict(scene_dict)
+        self.load_s = time.perf_counter() - t0
+        self.warm = None
         if variant.startswith("llvm") or args.warmup:
-            ws, wc, _ = _render(mi, dr, scene, spp, 1000)  # includes JIT tracing + compilation
-            warm = {"seconds": ws, "cpu_seconds": wc, "spp": spp}
-        runs = []
-        for r in range(args.repeats):
-            secs, cpu, img = _render(mi, dr, scene, spp, r)
-            if not np.isfinite(img).all():
-                print(f"warning: {variant} run {r} produced non-finite pixels", file=sys.stderr)
-            runs.append({"seconds": secs, "cpu_seconds": cpu})
-            print(f"  {variant} run {r}: {secs:.3f} s (cpu {cpu:.2f} s)", file=sys.stderr)
-        med = statistics.median(x["seconds"] for x in runs)
-        med_cpu = statistics.median(x["cpu_seconds"] for x in runs)
-        n = info["width"] * info["height"] * spp
+            ws, wc, _ = _render(self.mi, self.dr, self.scene, spp, 1000)  # includes JIT tracing + compilation
+            self.warm = {"seconds": ws, "cpu_seconds": wc, "spp": spp}
+        self.runs = []
+
+    def run(self, seed):
+        """One timed render (Mitsuba keeps one active variant: switch to ours first)."""
+        self.mi.set_variant(self.variant)
+        secs, cpu, img = _render(self.mi, self.dr, self.scene, self.spp, seed)
+        if not np.isfinite(img).all():
+            print(f"warning: {self.variant} run {seed} produced non-finite pixels", file=sys.stderr)
+        run = {"seconds": secs, "cpu_seconds": cpu,
+               "samples_per_second": self.info["width"] * self.info["height"] * self.spp / secs}
+        self.runs.append(run)
+        print(f"  {self.variant} run {seed}: {secs:.3f} s (cpu {cpu:.2f} s)", file=sys.stderr)
+        return run
+
+    def result(self, args):
+        med = statistics.median(x["seconds"] for x in self.runs)
+        med_cpu = statistics.median(x["cpu_seconds"] for x in self.runs)
+        n = self.info["width"] * self.info["height"] * self.spp
+        warm = self.warm
         if warm:  # what the first render costs on top of a warm one (JIT tracing + compile)
             warm["overhead_seconds"] = warm["seconds"] - med
-        results.append({
-            "variant": variant, "spp": spp, "max_depth": args.max_depth, "threads": threads,
+        return {
+            "variant": self.variant, "spp": self.spp, "max_depth": args.max_depth, "threads": self.threads,
             "rr_depth": args.rr_depth if args.rr_depth is not None else 5,
-            "width": info["width"], "height": info["height"], "load_seconds": load_s,
-            "warmup": warm, "runs": runs, "median_seconds": med, "median_cpu_seconds": med_cpu,
-            "samples_per_second": n / med, "samples_per_cpu_second": n / med / threads,
+            "width": self.info["width"], "height": self.info["height"], "load_seconds": self.load_s,
+            "warmup": warm, "runs": self.runs, "median_seconds": med, "median_cpu_seconds": med_cpu,
+            "samples_per_second": n / med, "samples_per_cpu_second": n / med / self.threads,
             "samples_per_measured_cpu_second": n / med_cpu if med_cpu > 0 else None,
-        })
-    return results, info
+        }
+
+
+def prepare(args, tmpdir):
+    variants = [v.strip() for v in args.variants.split(",") if v.strip()]
+    spp_map = _parse_spp(args.spp, variants)
+    return [Timed(args, tmpdir, v, spp_map[v]) for v in variants]
+
+
+def run_timings(args, tmpdir):
+    timed = prepare(args, tmpdir)
+    for t in timed:
+        for r in range(args.repeats):
+            t.run(r)
+    return [t.result(args) for t in timed], timed[0].info
+
+
+def serve(args, tmpdir):
+    """`--serve`: load and warm up every variant, print one JSON line {"ready": true, ...};
+    then each line `run` on stdin renders every variant once (in the order of --variants) and
+    answers one JSON line {variant: {seconds, cpu_seconds, samples_per_second}}, so that the
+    caller can alternate its own runs with these and a host whose speed drifts over minutes
+    slows both sides alike. Ends at the end of stdin."""
+    timed = prepare(args, tmpdir)
+
+    def emit(obj):
+        # Mitsuba draws its progress bar on stdout with carriage returns and no newline:
+        # a newline first keeps the answer on a line of its own.
+        print("\n" + json.dumps(obj), flush=True)
+
+    emit({"ready": True, "threads": {t.variant: t.threads for t in timed},
+          "warmup_s": {t.variant: t.warm["seconds"] for t in timed if t.warm}})
+    rounds = 0
+    for line in sys.stdin:
+        if line.strip() != "run":
+            continue
+        emit({t.variant: t.run(rounds) for t in timed})
+        rounds += 1
 
 
 def print_table(results):
@@ -474,6 +519,8 @@ def main():
     ap.add_argument("--block", type=int, default=16, help="block size in pixels for --check")
     ap.add_argument("--save-check", help="write the --check render to this EXR")
     ap.add_argument("--json", help="write results to this JSON file")
+    ap.add_argument("--serve", action="store_true",
+                    help="time one render of each variant per `run` line on stdin (see serve())")
     args = ap.parse_args()
 
     llvm_path = _setup_llvm_env()  # must happen before drjit is imported
@@ -490,6 +537,10 @@ def main():
         "drjit_libllvm_path": llvm_path,
         "load_average_at_start": list(os.getloadavg()),
     }
+    if args.serve:
+        with tempfile.TemporaryDirectory(prefix="mitsuba_bench_") as tmpdir:
+            serve(args, tmpdir)
+        return
     with tempfile.TemporaryDirectory(prefix="mitsuba_bench_") as tmpdir:
         if args.check:
             out["check"] = run_check(args, tmpdir)

@@ -2,10 +2,12 @@
 //! queries on a million triangles; every integrator on each scene with where its time goes;
 //! and, side by side in the same run, Mitsuba 3 (`path` and `ptracer`) and SmallVCM.
 
+use super::script::Script;
 use bidirlab::bench::{
-    height_field, measure_integrator, median, photon_lookup, random_rays, run_measured, trace_rate,
+    height_field, measure_integrator, median, photon_lookup, random_rays, run_measured,
+    timed_render, trace_rate,
 };
-use bidirlab::scene::builtin;
+use bidirlab::scene::{builtin, Scene};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::Arc;
@@ -50,9 +52,10 @@ pub fn bench(o: &BenchOptions) -> Result<(), String> {
         o.scenes.clone()
     };
     for scene in &scenes {
-        let rates = integrators(o, scene, threads)?;
+        let loaded = Arc::new(builtin::open(scene).map_err(|e| e.to_string())?);
+        integrators(o, scene, &loaded, threads)?;
         if o.mitsuba {
-            mitsuba(o, scene, threads, &rates)?;
+            mitsuba(o, scene, &loaded, threads)?;
         }
     }
     if let Some(binary) = &o.smallvcm {
@@ -142,9 +145,9 @@ fn acceleration(o: &BenchOptions, threads: usize) -> Result<(), String> {
 fn integrators(
     o: &BenchOptions,
     scene: &str,
+    loaded: &Arc<Scene>,
     threads: usize,
-) -> Result<Vec<(String, f64)>, String> {
-    let loaded = Arc::new(builtin::open(scene).map_err(|e| e.to_string())?);
+) -> Result<(), String> {
     println!(
         "\nintegrators on {scene}, {SIZE}×{SIZE}, max depth {MAX_DEPTH} ({:.0} s per run): where the \
          time goes — BVH queries (replayed alone), the light phase's sub-path tracing, merge-grid and \
@@ -165,14 +168,7 @@ fn integrators(
     );
     // Each integrator with its default sampler; then `mis` again with the independent
     // sampler, which is what the Mitsuba scene uses, for a like-for-like ratio.
-    let names: Vec<String> = if o.integrators.is_empty() {
-        bidirlab::integrators::names()
-            .iter()
-            .map(|s| s.to_string())
-            .collect()
-    } else {
-        o.integrators.clone()
-    };
+    let names = integrator_names(o);
     let mut runs: Vec<(String, Option<String>)> = names
         .iter()
         .map(|n| (n.clone(), o.sampler.clone()))
@@ -180,14 +176,13 @@ fn integrators(
     if o.sampler.is_none() && names.iter().any(|n| n == "mis") {
         runs.push(("mis".into(), Some("independent".into())));
     }
-    let mut rates = Vec::new();
     for (name, sampler) in runs {
         let mut params = vec![("max_depth".to_string(), MAX_DEPTH.to_string())];
         if let Some(s) = &sampler {
             params.push(("sampler".into(), s.clone()));
         }
         let f = measure_integrator(
-            &loaded,
+            loaded,
             &name,
             &params,
             (SIZE, SIZE),
@@ -212,9 +207,20 @@ fn integrators(
             pct(f.build_share),
             pct(f.splat_share),
         );
-        rates.push((label, f.samples_per_second));
     }
-    Ok(rates)
+    Ok(())
+}
+
+/// The integrators the bench runs: those named on its command line, else every registered one.
+fn integrator_names(o: &BenchOptions) -> Vec<String> {
+    if o.integrators.is_empty() {
+        bidirlab::integrators::names()
+            .iter()
+            .map(|s| s.to_string())
+            .collect()
+    } else {
+        o.integrators.clone()
+    }
 }
 
 /// The glTF file of a scene name (Mitsuba reads the file itself).
@@ -226,70 +232,129 @@ fn scene_file(scene: &str) -> PathBuf {
     }
 }
 
+/// The Mitsuba variants timed, in the order they are printed.
+const MITSUBA_VARIANTS: [&str; 2] = ["scalar_rgb", "llvm_ad_rgb"];
+
 /// Mitsuba 3's `path` (against `mis`) and `ptracer` (against `light`) on the same scene,
-/// resolution, depth and threads.
+/// resolution, depth and threads, alternated: each round is one run of ours (`mis` also with
+/// the independent sampler, which the Mitsuba scene uses), then one render of each Mitsuba
+/// variant (`mitsuba_bench.py --serve`, whose scenes are loaded and kernels compiled once).
+/// A ratio is the median of the rounds' ratios, so that the host's drift over minutes, which
+/// moves whole runs by 15-25% on a shared machine, cancels rather than landing on one side.
 fn mitsuba(
     o: &BenchOptions,
     scene: &str,
+    loaded: &Arc<Scene>,
     threads: usize,
-    rates: &[(String, f64)],
 ) -> Result<(), String> {
     println!(
-        "\nMitsuba 3 on {scene}, same resolution, depth and threads (bench/mitsuba/mitsuba_bench.py):"
+        "\nMitsuba 3 on {scene}, same resolution, depth and threads (bench/mitsuba/mitsuba_bench.py), \
+         {} rounds, each one run of ours ({:.0} s) then one of each Mitsuba variant; ratio = median \
+         of the rounds' ratios (their range in brackets):",
+        o.repeats.max(1),
+        o.seconds
     );
+    let names = integrator_names(o);
+    let base = vec![("max_depth".to_string(), MAX_DEPTH.to_string())];
     for (integrator, ours) in [("path", "mis"), ("ptracer", "light")] {
-        let json = std::env::temp_dir().join(format!(
-            "bidirlab-mitsuba-{integrator}-{}.json",
-            std::process::id()
-        ));
-        let status = Command::new("python3")
-            .arg("bench/mitsuba/mitsuba_bench.py")
-            .arg(scene_file(scene))
-            .args([
-                "--integrator",
-                integrator,
-                "--variants",
-                "scalar_rgb,llvm_ad_rgb",
-                "--spp",
-                "scalar_rgb=64,llvm_ad_rgb=256",
-                "--max-depth",
-                &MAX_DEPTH.to_string(),
-                "--threads",
-                &threads.to_string(),
-                "--repeats",
-                &o.repeats.to_string(),
-                "--json",
-            ])
-            .arg(&json)
-            .stdout(std::process::Stdio::null())
-            .status()
-            .map_err(|e| format!("cannot run python3 for the Mitsuba comparison: {e}"))?;
-        if !status.success() {
-            return Err("the Mitsuba benchmark failed (is `pip install mitsuba numpy` done? see bench/mitsuba/README.md)".into());
+        if !names.iter().any(|n| n == ours) {
+            continue;
         }
-        let text =
-            std::fs::read_to_string(&json).map_err(|e| format!("{}: {e}", json.display()))?;
-        let v: serde_json::Value =
-            serde_json::from_str(&text).map_err(|e| format!("{}: {e}", json.display()))?;
-        for r in v["results"].as_array().into_iter().flatten() {
-            let variant = r["variant"].as_str().unwrap_or("?");
-            let rate = r["samples_per_second"].as_f64().unwrap_or(0.0);
-            let ratios: Vec<String> = rates
+        let mut mine = vec![(ours.to_string(), base.clone())];
+        match &o.sampler {
+            Some(s) => mine[0].1.push(("sampler".into(), s.clone())),
+            None if ours == "mis" => {
+                let mut p = base.clone();
+                p.push(("sampler".into(), "independent".into()));
+                mine.push(("mis (independent)".into(), p));
+            }
+            None => {}
+        }
+        let (mut script, ready) = Script::start(
+            "mitsuba_bench.py",
+            Command::new("python3")
+                .arg("bench/mitsuba/mitsuba_bench.py")
+                .arg(scene_file(scene))
+                .args([
+                    "--integrator",
+                    integrator,
+                    "--variants",
+                    &MITSUBA_VARIANTS.join(","),
+                    "--spp",
+                    "scalar_rgb=64,llvm_ad_rgb=256",
+                    "--max-depth",
+                    &MAX_DEPTH.to_string(),
+                    "--threads",
+                    &threads.to_string(),
+                    "--serve",
+                ]),
+        )?;
+        for (variant, t) in ready["threads"].as_object().into_iter().flatten() {
+            if t.as_u64() != Some(threads as u64) {
+                return Err(format!(
+                    "Dr.Jit's {variant} did not take {threads} threads: {ready}"
+                ));
+            }
+        }
+        let mut our_rates = vec![Vec::new(); mine.len()];
+        let mut their_rates = vec![Vec::new(); MITSUBA_VARIANTS.len()];
+        for round in 0..o.repeats.max(1) {
+            for ((_, params), rates) in mine.iter().zip(&mut our_rates) {
+                let st = timed_render(
+                    loaded,
+                    ours,
+                    params,
+                    (SIZE, SIZE),
+                    o.seconds,
+                    round as u64,
+                    threads,
+                )?;
+                rates.push(st.samples_per_second());
+            }
+            let run = script.run()?;
+            for (variant, rates) in MITSUBA_VARIANTS.iter().zip(&mut their_rates) {
+                let rate = run[variant]["samples_per_second"].as_f64();
+                rates.push(rate.ok_or(format!("mitsuba_bench.py gave no {variant} rate: {run}"))?);
+            }
+        }
+        script.finish(false)?;
+        let ours_line: Vec<String> = mine
+            .iter()
+            .zip(&our_rates)
+            .map(|((label, _), r)| format!("{label} {:.3}", median(r.clone()) * 1e-6))
+            .collect();
+        println!(
+            "  ours, the same rounds       M samples/s   {}",
+            ours_line.join(", ")
+        );
+        for (variant, theirs) in MITSUBA_VARIANTS.iter().zip(&their_rates) {
+            let ratios: Vec<String> = mine
                 .iter()
-                .filter(|(label, _)| label == ours || label.starts_with(&format!("{ours} (")))
-                .map(|(label, r_ours)| {
-                    let ratio = if rate > 0.0 { r_ours / rate } else { 0.0 };
-                    format!("{label} / this = {ratio:.2}")
+                .zip(&our_rates)
+                .map(|((label, _), rates)| {
+                    let per_round: Vec<f64> = rates
+                        .iter()
+                        .zip(theirs)
+                        .map(|(a, b)| a / b.max(1e-9))
+                        .collect();
+                    let (lo, hi) = per_round
+                        .iter()
+                        .fold((f64::INFINITY, 0.0f64), |(lo, hi), &x| {
+                            (lo.min(x), hi.max(x))
+                        });
+                    format!(
+                        "{label} / this = {:.2} ({lo:.2}-{hi:.2})",
+                        median(per_round.clone())
+                    )
                 })
                 .collect();
             println!(
                 "  {:<22} {:>13.3} M samples/s   {}",
                 format!("{integrator} {variant}"),
-                rate * 1e-6,
+                median(theirs.clone()) * 1e-6,
                 ratios.join(", ")
             );
         }
-        let _ = std::fs::remove_file(&json);
     }
     Ok(())
 }
@@ -316,7 +381,7 @@ fn smallvcm(o: &BenchOptions, binary: &Path, threads: usize) -> Result<(), Strin
     let out = std::env::temp_dir().join(format!("bidirlab-svcm-{}", std::process::id()));
     println!(
         "\nSmallVCM ({}) against bidirlab on its Cornell box ({scene}), {SIZE}×{SIZE}, {MAX_DEPTH} segments, \
-         {threads} threads, each run its own process (median of {} runs; peak = the process's maximum resident memory):",
+         {threads} threads, each run its own process, the two alternated (median of {} runs; ratio = median of the rounds' ratios; peak = the process's maximum resident memory):",
         binary.display(),
         o.repeats
     );
@@ -376,15 +441,13 @@ fn smallvcm(o: &BenchOptions, binary: &Path, threads: usize) -> Result<(), Strin
         };
         let (probe, _) = svcm(1)?;
         let iterations = ((o.seconds * probe / pixels).round() as u64).max(1);
-        let mut theirs = Vec::new();
-        let mut their_peak = Vec::new();
-        for _ in 0..o.repeats.max(1) {
+        // Alternated: SmallVCM's run, then ours, each round, so the host's drift lands on both.
+        let (mut theirs, mut their_peak) = (Vec::new(), Vec::new());
+        let (mut mine, mut my_peak) = (Vec::new(), Vec::new());
+        for seed in 0..o.repeats.max(1) {
             let (r, m) = svcm(iterations)?;
             theirs.push(r);
             their_peak.push(m);
-        }
-        let (mut mine, mut my_peak) = (Vec::new(), Vec::new());
-        for seed in 0..o.repeats.max(1) {
             let mut c = Command::new(&me);
             c.args([
                 "render",
@@ -425,6 +488,12 @@ fn smallvcm(o: &BenchOptions, binary: &Path, threads: usize) -> Result<(), Strin
             mine.push(rate * 1e6);
             my_peak.push(run.peak_mib);
         }
+        let ratio = median(
+            mine.iter()
+                .zip(&theirs)
+                .map(|(a, b)| a / b.max(1e-9))
+                .collect(),
+        );
         let (theirs, mine) = (median(theirs), median(mine));
         let label = if params.is_empty() {
             ours.to_string()
@@ -439,7 +508,7 @@ fn smallvcm(o: &BenchOptions, binary: &Path, threads: usize) -> Result<(), Strin
             label,
             mine * 1e-6,
             median(my_peak),
-            mine / theirs.max(1e-9)
+            ratio
         );
     }
     let _ = std::fs::remove_file(out.with_extension("pfm"));

@@ -5,6 +5,7 @@
 
 use super::bench::BenchOptions;
 use super::embree_single_ray::EmbreeScene;
+use super::script::Script;
 use bidirlab::bench::{
     export_traversal, f32_bytes, height_field, integrator_rays, median, queries_timed, trace_all,
     u32_bytes, write_npy,
@@ -12,7 +13,6 @@ use bidirlab::bench::{
 use bidirlab::scene::{builtin, MaterialModel, Scene};
 use bidirlab::tracer::LoggedRay;
 use serde_json::Value;
-use std::io::{BufRead, BufReader, Write};
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::sync::Arc;
@@ -123,20 +123,6 @@ impl RayKind {
     }
 }
 
-fn next_json(lines: &mut impl Iterator<Item = std::io::Result<String>>) -> Result<Value, String> {
-    // Lines that are not JSON (a log message from Mitsuba) are passed over; the last is shown
-    // if no answer follows.
-    let mut other = String::new();
-    for line in lines {
-        let line = line.map_err(|e| format!("reading traversal_bench.py: {e}"))?;
-        match serde_json::from_str::<Value>(&line) {
-            Ok(v) => return Ok(v),
-            Err(_) => other = line,
-        }
-    }
-    Err(format!("traversal_bench.py stopped without an answer (is `pip install mitsuba numpy` done? see bench/mitsuba/README.md); its last line: {other:?}"))
-}
-
 pub fn embree(o: &BenchOptions) -> Result<(), String> {
     let scenes = if o.scenes.is_empty() {
         vec![
@@ -196,24 +182,13 @@ fn alternate(
     sets: [&[LoggedRay]; 2],
     dir: &Path,
 ) -> Result<(Rates, Value), String> {
-    let mut child = Command::new("python3")
-        .arg("bench/mitsuba/traversal_bench.py")
-        .arg(dir)
-        .args(["--threads", "1"])
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .spawn()
-        .map_err(|e| format!("cannot run python3 for the Embree comparison: {e}"))?;
-    let mut stdin = child.stdin.take().ok_or("no pipe to traversal_bench.py")?;
-    let stdout = child
-        .stdout
-        .take()
-        .ok_or("no pipe from traversal_bench.py")?;
-    let mut lines = BufReader::new(stdout).lines();
-    let ready = match next_json(&mut lines) {
-        Ok(v) => v,
-        Err(e) => return Err(format!("{e} ({:?})", child.wait())),
-    };
+    let (mut script, ready) = Script::start(
+        "traversal_bench.py",
+        Command::new("python3")
+            .arg("bench/mitsuba/traversal_bench.py")
+            .arg(dir)
+            .args(["--threads", "1"]),
+    )?;
     if ready["threads"].as_u64() != Some(1) {
         return Err(format!("Dr.Jit did not take one thread: {ready}"));
     }
@@ -227,10 +202,7 @@ fn alternate(
             rates.ours[k].push(ours);
             single_rates[k].push(embree);
         }
-        writeln!(stdin, "run")
-            .and_then(|_| stdin.flush())
-            .map_err(|e| format!("writing to traversal_bench.py: {e}"))?;
-        let run = next_json(&mut lines)?;
+        let run = script.run()?;
         for (variant, v) in run.as_object().into_iter().flatten() {
             let i = match rates.theirs.iter().position(|(n, _)| n == variant) {
                 Some(i) => i,
@@ -251,12 +223,7 @@ fn alternate(
     }
     rates.theirs.push(("embree_1".into(), single_rates));
     rates.kinds = rates_by_kind(o, scene, sets, &single);
-    drop(stdin);
-    let agreement = next_json(&mut lines)?["agreement"].clone();
-    let status = child.wait().map_err(|e| e.to_string())?;
-    if !status.success() {
-        return Err(format!("traversal_bench.py failed ({status})"));
-    }
+    let agreement = script.finish(true)?.unwrap_or_default()["agreement"].clone();
     Ok((rates, agreement))
 }
 

@@ -6,6 +6,7 @@ mod commands;
 mod converge;
 mod embree;
 mod embree_single_ray;
+mod script;
 
 #[derive(Parser)]
 #[command(
