@@ -261,6 +261,55 @@ pub fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
+/// Ours against a peer over alternated rounds: the median of the rounds' ratios (ours / theirs,
+/// round by round) and their range. A ratio of medians would let the host's drift over minutes
+/// fall on one side; a ratio within a round compares runs seconds apart.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RoundRatio {
+    pub median: f64,
+    pub lowest: f64,
+    pub highest: f64,
+}
+
+impl RoundRatio {
+    /// `ours[i]` and `theirs[i]` are round i's rates (higher is faster). A rate of zero on their
+    /// side counts as 1e-9, so that a failed peer run reads as a huge ratio, not as infinity.
+    pub fn of_rounds(ours: &[f64], theirs: &[f64]) -> RoundRatio {
+        let per_round: Vec<f64> = ours
+            .iter()
+            .zip(theirs)
+            .map(|(a, b)| a / b.max(1e-9))
+            .collect();
+        let (lowest, highest) = per_round
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| {
+                (lo.min(x), hi.max(x))
+            });
+        if per_round.is_empty() {
+            return RoundRatio {
+                median: 0.0,
+                lowest: 0.0,
+                highest: 0.0,
+            };
+        }
+        RoundRatio {
+            median: median(per_round),
+            lowest,
+            highest,
+        }
+    }
+}
+
+impl std::fmt::Display for RoundRatio {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{:.2} ({:.2}-{:.2})",
+            self.median, self.lowest, self.highest
+        )
+    }
+}
+
 /// One integrator's figures on a scene.
 #[derive(Clone, Debug)]
 pub struct IntegratorFigures {
@@ -435,6 +484,35 @@ pub fn run_measured(command: &mut std::process::Command) -> Result<ProcessRun, S
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The ratio is the median of the per-round ratios, not the ratio of the medians: here the
+    /// host ran at half speed in round 2 (both sides), and round 3 was even, so the rounds'
+    /// ratios are 2, 2 and 1 (median 2), where the medians' ratio would be 6 / 5 = 1.2. The
+    /// range shows the odd round.
+    #[test]
+    fn round_ratio_is_the_median_of_the_rounds_ratios_with_their_range() {
+        let ours = [10.0, 5.0, 6.0];
+        let theirs = [5.0, 2.5, 6.0];
+        let r = RoundRatio::of_rounds(&ours, &theirs);
+        assert_eq!(
+            r,
+            RoundRatio {
+                median: 2.0,
+                lowest: 1.0,
+                highest: 2.0
+            }
+        );
+        assert_eq!(r.to_string(), "2.00 (1.00-2.00)");
+        assert_eq!(median(ours.to_vec()) / median(theirs.to_vec()), 1.2);
+        // A peer run that reported zero samples/s is a huge ratio, never infinity or NaN.
+        let failed = RoundRatio::of_rounds(&[1.0], &[0.0]);
+        assert!(failed.median.is_finite() && failed.median > 1e8);
+        // No rounds: zeros, not the fold's infinities.
+        assert_eq!(
+            RoundRatio::of_rounds(&[], &[]).to_string(),
+            "0.00 (0.00-0.00)"
+        );
+    }
 
     /// The thread clock is CPU time, in small steps: a busy loop watching it sees it change
     /// in steps whose median is under 0.1 ms of CPU time, and a 20 ms sleep moves it by less

@@ -5,7 +5,7 @@
 use super::script::Script;
 use bidirlab::bench::{
     height_field, measure_integrator, median, photon_lookup, random_rays, run_measured,
-    timed_render, trace_rate,
+    timed_render, trace_rate, RoundRatio,
 };
 use bidirlab::scene::{builtin, Scene};
 use std::path::{Path, PathBuf};
@@ -41,8 +41,13 @@ pub fn bench(o: &BenchOptions) -> Result<(), String> {
         rayon::current_num_threads()
     };
     println!(
-        "bidirlab bench: {threads} threads, medians of {} runs",
-        o.repeats
+        "bidirlab bench: {threads} threads, medians of {} runs, {}",
+        o.repeats,
+        if bidirlab::simd::has_avx2_fma() {
+            "the AVX2 + FMA build of the hot loops"
+        } else {
+            "the baseline build of the hot loops (no AVX2 + FMA, or BIDIRLAB_NO_AVX2 set)"
+        }
     );
     acceleration(o, threads)?;
     photon_lookups();
@@ -332,20 +337,7 @@ fn mitsuba(
                 .iter()
                 .zip(&our_rates)
                 .map(|((label, _), rates)| {
-                    let per_round: Vec<f64> = rates
-                        .iter()
-                        .zip(theirs)
-                        .map(|(a, b)| a / b.max(1e-9))
-                        .collect();
-                    let (lo, hi) = per_round
-                        .iter()
-                        .fold((f64::INFINITY, 0.0f64), |(lo, hi), &x| {
-                            (lo.min(x), hi.max(x))
-                        });
-                    format!(
-                        "{label} / this = {:.2} ({lo:.2}-{hi:.2})",
-                        median(per_round.clone())
-                    )
+                    format!("{label} / this = {}", RoundRatio::of_rounds(rates, theirs))
                 })
                 .collect();
             println!(
@@ -381,13 +373,13 @@ fn smallvcm(o: &BenchOptions, binary: &Path, threads: usize) -> Result<(), Strin
     let out = std::env::temp_dir().join(format!("bidirlab-svcm-{}", std::process::id()));
     println!(
         "\nSmallVCM ({}) against bidirlab on its Cornell box ({scene}), {SIZE}×{SIZE}, {MAX_DEPTH} segments, \
-         {threads} threads, each run its own process, the two alternated (median of {} runs; ratio = median of the rounds' ratios; peak = the process's maximum resident memory):",
+         {threads} threads, each run its own process, the two alternated (median of {} runs; ratio = median of the rounds' ratios, their range in brackets; peak = the process's maximum resident memory):",
         binary.display(),
         o.repeats
     );
     println!(
-        "  {:<5} {:>11} {:>9}   {:<26} {:>11} {:>9} {:>7}",
-        "alg", "M samples/s", "peak MiB", "bidirlab", "M samples/s", "peak MiB", "ratio"
+        "  {:<5} {:>11} {:>9}   {:<26} {:>11} {:>9}   ratio (range)",
+        "alg", "M samples/s", "peak MiB", "bidirlab", "M samples/s", "peak MiB"
     );
     // Russian roulette from the first bounce, as SmallVCM's (which survives with the surface's
     // reflectance: ours with β's, the same on these Lambertian walls); bdpt without its
@@ -488,12 +480,7 @@ fn smallvcm(o: &BenchOptions, binary: &Path, threads: usize) -> Result<(), Strin
             mine.push(rate * 1e6);
             my_peak.push(run.peak_mib);
         }
-        let ratio = median(
-            mine.iter()
-                .zip(&theirs)
-                .map(|(a, b)| a / b.max(1e-9))
-                .collect(),
-        );
+        let ratio = RoundRatio::of_rounds(&mine, &theirs);
         let (theirs, mine) = (median(theirs), median(mine));
         let label = if params.is_empty() {
             ours.to_string()
@@ -501,14 +488,13 @@ fn smallvcm(o: &BenchOptions, binary: &Path, threads: usize) -> Result<(), Strin
             format!("{ours} {}", params.join(" "))
         };
         println!(
-            "  {:<5} {:>11.3} {:>9.0}   {:<26} {:>11.3} {:>9.0} {:>6.2}×",
+            "  {:<5} {:>11.3} {:>9.0}   {:<26} {:>11.3} {:>9.0}   {ratio}",
             alg,
             theirs * 1e-6,
             median(their_peak),
             label,
             mine * 1e-6,
             median(my_peak),
-            ratio
         );
     }
     let _ = std::fs::remove_file(out.with_extension("pfm"));
