@@ -275,27 +275,16 @@ impl RoundRatio {
     /// `ours[i]` and `theirs[i]` are round i's rates (higher is faster). A rate of zero on their
     /// side counts as 1e-9, so that a failed peer run reads as a huge ratio, not as infinity.
     pub fn of_rounds(ours: &[f64], theirs: &[f64]) -> RoundRatio {
-        let per_round: Vec<f64> = ours
+        let mut per_round: Vec<f64> = ours
             .iter()
             .zip(theirs)
             .map(|(a, b)| a / b.max(1e-9))
             .collect();
-        let (lowest, highest) = per_round
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| {
-                (lo.min(x), hi.max(x))
-            });
-        if per_round.is_empty() {
-            return RoundRatio {
-                median: 0.0,
-                lowest: 0.0,
-                highest: 0.0,
-            };
-        }
+        per_round.sort_by(f64::total_cmp);
         RoundRatio {
+            lowest: per_round.first().copied().unwrap_or(0.0),
+            highest: per_round.last().copied().unwrap_or(0.0),
             median: median(per_round),
-            lowest,
-            highest,
         }
     }
 }

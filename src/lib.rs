@@ -38,5 +38,30 @@ pub mod tracer;
 #[cfg(feature = "viewer")]
 pub mod app;
 
+/// Whether the environment variable `name` is switched on: set, not empty and not "0". The
+/// one reading of bidirlab's `BIDIRLAB_*` switches (`BIDIRLAB_PRINT_STATS`, `BIDIRLAB_NO_AVX2`).
+pub fn env_flag(name: &str) -> bool {
+    flag_value_is_on(std::env::var_os(name).as_deref())
+}
+
+fn flag_value_is_on(value: Option<&std::ffi::OsStr>) -> bool {
+    value.is_some_and(|v| !v.is_empty() && v != "0")
+}
+
 /// Linear RGB radiance (or throughput, or reflectance): one f32 per channel.
 pub type Color = glam::Vec3;
+
+#[cfg(test)]
+mod tests {
+    use super::flag_value_is_on;
+    use std::ffi::OsStr;
+
+    #[test]
+    fn a_flag_is_on_for_any_value_but_empty_and_zero() {
+        assert!(!flag_value_is_on(None));
+        assert!(!flag_value_is_on(Some(OsStr::new(""))));
+        assert!(!flag_value_is_on(Some(OsStr::new("0"))));
+        assert!(flag_value_is_on(Some(OsStr::new("1"))));
+        assert!(flag_value_is_on(Some(OsStr::new("yes"))));
+    }
+}

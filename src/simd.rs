@@ -40,7 +40,10 @@ static DETECTED: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(
 #[cold]
 #[inline(never)]
 fn detect() -> bool {
-    let yes = !refused(std::env::var_os("BIDIRLAB_NO_AVX2").as_deref())
+    // `BIDIRLAB_NO_AVX2=1` keeps the baseline build, to measure what the AVX2 copies buy on
+    // a given processor (`bench`'s first line says which build ran): on a Zen 1, whose AVX2
+    // units are 128 bits wide, they still bought 1.3–1.5× samples/s (`mis`, `light`).
+    let yes = !crate::env_flag("BIDIRLAB_NO_AVX2")
         && std::is_x86_feature_detected!("avx2")
         && std::is_x86_feature_detected!("fma")
         && std::is_x86_feature_detected!("popcnt")
@@ -52,15 +55,6 @@ fn detect() -> bool {
         std::sync::atomic::Ordering::Relaxed,
     );
     yes
-}
-
-/// Whether the environment's `BIDIRLAB_NO_AVX2` asks for the baseline build: set, not empty
-/// and not "0". It is there to measure what the AVX2 copies buy on a given processor (with
-/// `bidirlab render` or `bench`, whose first line says which build ran): on a Zen 1, whose
-/// AVX2 units are 128 bits wide, they still bought 1.3–1.8× `mis` samples/s on `cornell-box`.
-#[cfg(target_arch = "x86_64")]
-fn refused(value: Option<&std::ffi::OsStr>) -> bool {
-    value.is_some_and(|v| !v.is_empty() && v != "0")
 }
 
 /// Runs `f` compiled for AVX2 + FMA and the bit-manipulation set where the processor has them,
@@ -84,19 +78,4 @@ pub fn with_avx2<R>(f: impl FnOnce() -> R) -> R {
         return unsafe { avx2(f) };
     }
     f()
-}
-
-#[cfg(all(test, target_arch = "x86_64"))]
-mod tests {
-    use super::refused;
-    use std::ffi::OsStr;
-
-    #[test]
-    fn no_avx2_is_asked_for_by_any_value_but_empty_and_zero() {
-        assert!(!refused(None));
-        assert!(!refused(Some(OsStr::new(""))));
-        assert!(!refused(Some(OsStr::new("0"))));
-        assert!(refused(Some(OsStr::new("1"))));
-        assert!(refused(Some(OsStr::new("yes"))));
-    }
 }

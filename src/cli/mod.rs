@@ -281,7 +281,7 @@ fn parse_size(s: &str) -> Result<(u32, u32), String> {
 
 #[cfg(feature = "viewer")]
 fn view(a: ViewArgs) -> Result<(), String> {
-    let print_env = std::env::var("BIDIRLAB_PRINT_STATS").is_ok_and(|v| !v.is_empty() && v != "0");
+    let print_env = bidirlab::env_flag("BIDIRLAB_PRINT_STATS");
     bidirlab::app::run(bidirlab::app::ViewerOptions {
         scene: a.scene,
         integrator: a.integrator,
