@@ -3,9 +3,10 @@
 //!
 //! obvhs builds the tree; the traversal (`traverse.rs`) is that paper's loop with the leaf
 //! primitives of a node tested eight at a time (`triangles.rs`) and conservative box tests
-//! (`wide_node.rs`), whose child boxes are decoded to floats once while the tree is small
-//! enough to stay in cache. Box and triangle tests are both watertight: a ray aimed at a
-//! shared edge or vertex of a closed mesh never passes through (`watertight_tests.rs`).
+//! (`wide_node.rs`), whose child boxes are decoded to floats once for as many nodes as stay
+//! in cache: the whole tree of a small scene, the top levels of a large one. Box and triangle
+//! tests are both watertight: a ray aimed at a shared edge or vertex of a closed mesh never
+//! passes through (`watertight_tests.rs`).
 //!
 //! Robustness without light leaks or acne: rays leave a surface from a point pushed off along
 //! the geometric normal by a few ulps of its magnitude ([`offset_origin`]), and every query skips
@@ -30,6 +31,9 @@ use wide_node::WideNode;
 /// stays in this machine's caches.
 const WIDE_NODES_MAX_BYTES: usize = 4 << 20;
 
+/// How many nodes [`WIDE_NODES_MAX_BYTES`] holds decoded.
+const WIDE_NODES_MAX: usize = WIDE_NODES_MAX_BYTES / std::mem::size_of::<WideNode>();
+
 /// No triangle: used where a ray starts at the camera or at a punctual light.
 pub const NO_TRIANGLE: u32 = u32::MAX;
 
@@ -44,8 +48,9 @@ pub struct Hit {
 
 pub struct Accel {
     nodes: Vec<CwBvhNode>,
-    /// Each node's eight child boxes decoded to f32 (conservatively rounded), for the AVX2
-    /// node test: the same tree and traversal order, without unpacking bytes per visit.
+    /// The eight child boxes of the first nodes (all of them in a small tree, the top levels
+    /// of a large one) decoded to f32 (conservatively rounded), for the AVX2 node test: the
+    /// same tree and traversal order, without unpacking bytes per visit.
     wide: Vec<WideNode>,
     /// Each node's leaf primitives, eight to a block: the primitive at offset k of node n
     /// (bit k of its hit mask) is lane k % 8 of block `first_block[n] + k / 8`.
@@ -62,6 +67,12 @@ impl Accel {
     /// quadratic in coincident triangles (4 000 instances of a ten-triangle mesh in one place,
     /// a 150 KB file, took 3.3 s to open), which a hostile file must not be able to ask for.
     pub fn build(triangles: &[Triangle]) -> Self {
+        Self::build_decoding(triangles, WIDE_NODES_MAX)
+    }
+
+    /// [`Accel::build`] keeping at most `decoded` nodes' boxes decoded (tests use small
+    /// limits to reach the partly decoded trees of large scenes).
+    fn build_decoding(triangles: &[Triangle], decoded: usize) -> Self {
         let mut ids: Vec<u32> = Vec::with_capacity(triangles.len());
         let mut build_tris = Vec::with_capacity(triangles.len());
         let mut seen = std::collections::HashSet::with_capacity(triangles.len());
@@ -86,23 +97,29 @@ impl Accel {
                 triangles: 0,
             };
         }
-        let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(
+        let mut bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(
             &build_tris,
             build_params(build_tris.len()),
             &mut Duration::default(),
         );
+        // Decoded nodes are 192 bytes against the compressed 80: faster while they stay in
+        // cache (cornell-box: +7% samples/s), slower once they do not (a million triangles,
+        // every node decoded: −12% rays/s on the Xeon). So a large tree keeps only its top
+        // levels decoded, the nodes every ray visits, renumbered to come first; its lower
+        // levels are tested compressed.
+        if bvh.nodes.len() > decoded {
+            bvh.nodes = wide_node::top_levels_first(&bvh.nodes, decoded);
+        }
         let (blocks, first_block) = leaf_blocks(&bvh, |i| {
             let t = &build_tris[i as usize];
             ([t.v0.into(), t.v1.into(), t.v2.into()], ids[i as usize])
         });
-        // Decoded nodes are 192 bytes against the compressed 80: faster while they stay in
-        // cache (cornell-box: +7% samples/s), slower once they do not (a million triangles:
-        // −12% rays/s). Past this size the compressed nodes are tested directly.
-        let wide = if bvh.nodes.len() * std::mem::size_of::<WideNode>() <= WIDE_NODES_MAX_BYTES {
-            bvh.nodes.iter().map(WideNode::decode).collect()
-        } else {
-            Vec::new()
-        };
+        let wide = bvh
+            .nodes
+            .iter()
+            .take(decoded)
+            .map(WideNode::decode)
+            .collect();
         Accel {
             nodes: bvh.nodes,
             wide,
@@ -466,15 +483,18 @@ mod tests {
         assert!(!accel.occluded(o, d, 4.0, NO_TRIANGLE, NO_TRIANGLE));
     }
 
-    /// The fast paths (AVX2 triangle blocks under decoded or compressed nodes) and the
-    /// portable one (obvhs's compressed-node test, one lane at a time) find the same hits, to
-    /// the bit, and the nearest one, as testing every triangle finds it.
+    /// The fast paths (AVX2 triangle blocks under decoded, compressed or partly decoded
+    /// nodes, the last as a large scene's tree is) and the portable one (obvhs's
+    /// compressed-node test, one lane at a time) find the same hits, to the bit, and the
+    /// nearest one, as testing every triangle finds it.
     #[test]
     fn fast_portable_and_brute_force_queries_agree() {
         let scene = crate::bench::height_field(40);
         let mut compressed = Accel::build(&scene.triangles);
         compressed.wide.clear();
-        assert!(!scene.accel.wide.is_empty());
+        assert_eq!(scene.accel.wide.len(), scene.accel.nodes.len());
+        let partly = Accel::build_decoding(&scene.triangles, scene.accel.nodes.len() / 3);
+        assert!(!partly.wide.is_empty() && partly.wide.len() < partly.nodes.len());
         let rays = crate::bench::random_rays(&scene, 10_000, 9);
         let brute_force = |o: Vec3, d: Vec3, t_max: f32| {
             let mut nearest = t_max;
@@ -490,7 +510,13 @@ mod tests {
             }
             (nearest < t_max).then_some(nearest)
         };
-        for accel in [&scene.accel, &compressed] {
+        let key = |h: Option<Hit>| h.map(|h| (h.triangle, h.t, h.b1, h.b2));
+        for r in &rays {
+            let whole = scene.accel.intersect(r.origin, r.dir, r.t_max, NO_TRIANGLE);
+            let part = partly.intersect(r.origin, r.dir, r.t_max, NO_TRIANGLE);
+            assert_eq!(key(whole), key(part));
+        }
+        for accel in [&scene.accel, &compressed, &partly] {
             let (mut hits, mut blocked) = (0, 0);
             for r in &rays {
                 let (o, d) = (r.origin, r.dir);
@@ -506,7 +532,6 @@ mod tests {
                     let a = accel.intersect(o, d, r.t_max, NO_TRIANGLE);
                     let b =
                         accel.query_portable::<false>(o, d, r.t_max, [NO_TRIANGLE; 2], &every_hit);
-                    let key = |h: Option<Hit>| h.map(|h| (h.triangle, h.t, h.b1, h.b2));
                     assert_eq!(key(a), key(b));
                     assert_eq!(a.map(|h| h.t), brute_force(o, d, r.t_max));
                     hits += a.is_some() as u32;

@@ -12,10 +12,11 @@
 //! from a ray's origin in a scene in metres could not be hit) and rounds its planes to nearest,
 //! and rays aimed at the shared vertices of a closed mesh passed between its leaves.
 //!
-//! [`WideNode`] keeps the decoded planes of every node while the tree is small enough to stay
-//! in cache: the AVX2 test then costs six subtractions, six multiplications and the slab
-//! comparisons for all eight children at once. Larger trees are decoded at each visit, with
-//! the same arithmetic, so every path sees the same boxes and returns obvhs's hit mask
+//! [`WideNode`] keeps the decoded planes of as many nodes as stay in cache (every node of a
+//! small tree; the top levels of a large one, renumbered to come first by
+//! [`top_levels_first`]): the AVX2 test then costs six subtractions, six multiplications and
+//! the slab comparisons for all eight children at once. The other nodes are decoded at each
+//! visit, with the same arithmetic, so every path sees the same boxes and returns obvhs's hit mask
 //! (traversal order unchanged), bit for bit.
 
 use glam::Vec3;
@@ -54,6 +55,50 @@ impl WideNode {
         }
         w
     }
+}
+
+/// Renumbers a CWBVH's nodes so that its top levels come first, breadth first, until at least
+/// `top` nodes are placed; the rest keep their relative (obvhs's depth-first) order. A node's
+/// internal children stay contiguous (the traversal finds a child at `child_base_idx` plus its
+/// rank), so the tree, its traversal order and every hit are unchanged; what changes is which
+/// nodes the first `top` indices, the decoded prefix of [`crate::accel::Accel`], hold: the
+/// ones every ray visits, rather than the root and one deep subtree.
+pub fn top_levels_first(nodes: &[CwBvhNode], top: usize) -> Vec<CwBvhNode> {
+    let children = |n: &CwBvhNode| n.child_base_idx..n.child_base_idx + n.imask.count_ones();
+    const UNPLACED: u32 = u32::MAX;
+    let mut new_index = vec![UNPLACED; nodes.len()];
+    let mut order: Vec<u32> = Vec::with_capacity(nodes.len());
+    if nodes.is_empty() {
+        return Vec::new();
+    }
+    // Breadth first, a whole group of siblings at a time, so each group stays contiguous.
+    order.push(0);
+    let mut next = 0;
+    while next < order.len() && order.len() < top {
+        order.extend(children(&nodes[order[next] as usize]));
+        next += 1;
+    }
+    for (new, &old) in order.iter().enumerate() {
+        new_index[old as usize] = new as u32;
+    }
+    // The rest in their old order: each group not yet placed is contiguous there and wholly
+    // unplaced (groups are placed whole), so it stays contiguous.
+    for (old, index) in new_index.iter_mut().enumerate() {
+        if *index == UNPLACED {
+            *index = order.len() as u32;
+            order.push(old as u32);
+        }
+    }
+    order
+        .iter()
+        .map(|&old| {
+            let mut n = nodes[old as usize];
+            if n.imask != 0 {
+                n.child_base_idx = new_index[n.child_base_idx as usize];
+            }
+            n
+        })
+        .collect()
 }
 
 /// The rows of [`WideNode::planes`] a ray enters the children's slabs through, one per axis:
@@ -331,5 +376,80 @@ mod x86 {
         let x = _mm_or_si128(x, _mm_shuffle_epi32::<0b0100_1110>(x));
         let x = _mm_or_si128(x, _mm_shuffle_epi32::<0b1011_0001>(x));
         _mm_cvtsi128_si32(x) as u32
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Each node's depth below the root, by walking the tree from the root.
+    fn depths(nodes: &[CwBvhNode]) -> Vec<Option<u32>> {
+        let mut depth = vec![None; nodes.len()];
+        let mut stack = vec![(0u32, 0u32)];
+        while let Some((index, d)) = stack.pop() {
+            assert!(
+                depth[index as usize].is_none(),
+                "node {index} reached twice"
+            );
+            depth[index as usize] = Some(d);
+            let n = &nodes[index as usize];
+            for child in n.child_base_idx..n.child_base_idx + n.imask.count_ones() {
+                stack.push((child, d + 1));
+            }
+        }
+        depth
+    }
+
+    /// The renumbered tree has every node once, reachable from the root, with the same
+    /// children's boxes; its first `top` nodes are the shallowest, in breadth-first order.
+    #[test]
+    fn top_levels_come_first_and_the_tree_is_unchanged() {
+        let tree = crate::bench::height_field(40).accel;
+        let nodes = &tree.nodes;
+        let old_depths = depths(nodes);
+        assert!(old_depths.iter().all(Option::is_some));
+        for top in [1, 9, nodes.len() / 4, nodes.len()] {
+            let renumbered = top_levels_first(nodes, top);
+            assert_eq!(renumbered.len(), nodes.len());
+            let new_depths: Vec<u32> = depths(&renumbered)
+                .into_iter()
+                .map(|d| d.unwrap())
+                .collect();
+            let placed = top.min(nodes.len());
+            assert!(
+                new_depths[..placed].windows(2).all(|w| w[0] <= w[1]),
+                "top {top}"
+            );
+            let deepest_top = new_depths[..placed].iter().max().unwrap();
+            assert!(
+                new_depths[placed..].iter().all(|d| d >= deepest_top),
+                "top {top}"
+            );
+            // The same multiset of nodes at each depth, boxes and leaves included.
+            let key = |n: &CwBvhNode, d: u32| {
+                (
+                    d,
+                    n.p.to_array().map(f32::to_bits),
+                    n.child_min_x,
+                    n.child_max_z,
+                    n.child_meta,
+                    n.primitive_base_idx,
+                )
+            };
+            let mut before: Vec<_> = nodes
+                .iter()
+                .zip(&old_depths)
+                .map(|(n, d)| key(n, d.unwrap()))
+                .collect();
+            let mut after: Vec<_> = renumbered
+                .iter()
+                .zip(&new_depths)
+                .map(|(n, &d)| key(n, d))
+                .collect();
+            before.sort_unstable();
+            after.sort_unstable();
+            assert_eq!(before, after, "top {top}");
+        }
     }
 }
