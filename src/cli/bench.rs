@@ -240,6 +240,22 @@ fn scene_file(scene: &str) -> PathBuf {
 /// The Mitsuba variants timed, in the order they are printed.
 const MITSUBA_VARIANTS: [&str; 2] = ["scalar_rgb", "llvm_ad_rgb"];
 
+/// Refuses to time Mitsuba unless its ready line reports every variant's Dr.Jit thread count
+/// and each is `threads`: a variant missing from the line, or a line without counts, would
+/// otherwise let a run on another number of threads pass unnoticed.
+fn check_threads(ready: &serde_json::Value, threads: usize) -> Result<(), String> {
+    for variant in MITSUBA_VARIANTS {
+        let taken = ready["threads"][variant].as_u64();
+        if taken != Some(threads as u64) {
+            let taken = taken.map_or("no thread count".to_string(), |t| format!("{t} threads"));
+            return Err(format!(
+                "Dr.Jit's {variant} did not take {threads} threads (its ready line gives {taken}): {ready}"
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Mitsuba 3's `path` (against `mis`) and `ptracer` (against `light`) on the same scene,
 /// resolution, depth and threads, alternated: each round is one run of ours (`mis` also with
 /// the independent sampler, which the Mitsuba scene uses), then one render of each Mitsuba
@@ -294,13 +310,7 @@ fn mitsuba(
                     "--serve",
                 ]),
         )?;
-        for (variant, t) in ready["threads"].as_object().into_iter().flatten() {
-            if t.as_u64() != Some(threads as u64) {
-                return Err(format!(
-                    "Dr.Jit's {variant} did not take {threads} threads: {ready}"
-                ));
-            }
-        }
+        check_threads(&ready, threads)?;
         let mut our_rates = vec![Vec::new(); mine.len()];
         let mut their_rates = vec![Vec::new(); MITSUBA_VARIANTS.len()];
         for round in 0..o.repeats.max(1) {
@@ -377,10 +387,6 @@ fn smallvcm(o: &BenchOptions, binary: &Path, threads: usize) -> Result<(), Strin
         binary.display(),
         o.repeats
     );
-    println!(
-        "  {:<5} {:>11} {:>9}   {:<26} {:>11} {:>9}   ratio (range)",
-        "alg", "M samples/s", "peak MiB", "bidirlab", "M samples/s", "peak MiB"
-    );
     // Russian roulette from the first bounce, as SmallVCM's (which survives with the surface's
     // reflectance: ours with β's, the same on these Lambertian walls); bdpt without its
     // per-strategy layers, which SmallVCM does not make. `photon` is SmallVCM's ppm as its own
@@ -396,6 +402,22 @@ fn smallvcm(o: &BenchOptions, binary: &Path, threads: usize) -> Result<(), Strin
         ("ppm", "vcm", &["rr_depth=1", "mode=ppm"]),
         ("ppm", "photon", &["alpha=0.75"]),
     ];
+    // The bidirlab column is as wide as its longest label.
+    let label = |ours: &str, params: &[&str]| {
+        std::iter::once(ours)
+            .chain(params.iter().copied())
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    let width = pairs
+        .iter()
+        .map(|(_, ours, params)| label(ours, params).len())
+        .max()
+        .unwrap_or(0);
+    println!(
+        "  {:<5} {:>11} {:>9}   {:<width$} {:>11} {:>9}   ratio (range)",
+        "alg", "M samples/s", "peak MiB", "bidirlab", "M samples/s", "peak MiB"
+    );
     let pixels = (SIZE * SIZE) as f64;
     for (alg, ours, params) in pairs {
         // SmallVCM: a one-iteration probe sizes the timed runs to about `seconds` each.
@@ -482,17 +504,12 @@ fn smallvcm(o: &BenchOptions, binary: &Path, threads: usize) -> Result<(), Strin
         }
         let ratio = RoundRatio::of_rounds(&mine, &theirs);
         let (theirs, mine) = (median(theirs), median(mine));
-        let label = if params.is_empty() {
-            ours.to_string()
-        } else {
-            format!("{ours} {}", params.join(" "))
-        };
         println!(
-            "  {:<5} {:>11.3} {:>9.0}   {:<26} {:>11.3} {:>9.0}   {ratio}",
+            "  {:<5} {:>11.3} {:>9.0}   {:<width$} {:>11.3} {:>9.0}   {ratio}",
             alg,
             theirs * 1e-6,
             median(their_peak),
-            label,
+            label(ours, params),
             mine * 1e-6,
             median(my_peak),
         );
@@ -500,4 +517,29 @@ fn smallvcm(o: &BenchOptions, binary: &Path, threads: usize) -> Result<(), Strin
     let _ = std::fs::remove_file(out.with_extension("pfm"));
     let _ = std::fs::remove_file(out.with_extension("exr"));
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mitsuba_must_report_the_thread_count_of_every_variant() {
+        let ready = |json: &str| serde_json::from_str::<serde_json::Value>(json).unwrap();
+        let both = ready(r#"{"ready": true, "threads": {"scalar_rgb": 2, "llvm_ad_rgb": 2}}"#);
+        assert_eq!(check_threads(&both, 2), Ok(()));
+        let err = check_threads(&both, 1).unwrap_err();
+        assert!(
+            err.contains("scalar_rgb did not take 1 threads (its ready line gives 2 threads)"),
+            "{err}"
+        );
+        let one = ready(r#"{"ready": true, "threads": {"scalar_rgb": 2}}"#);
+        let err = check_threads(&one, 2).unwrap_err();
+        assert!(
+            err.contains("llvm_ad_rgb") && err.contains("no thread count"),
+            "{err}"
+        );
+        assert!(check_threads(&ready(r#"{"ready": true}"#), 2).is_err());
+        assert!(check_threads(&ready(r#"{"ready": true, "threads": 2}"#), 2).is_err());
+    }
 }
