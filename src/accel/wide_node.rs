@@ -16,8 +16,8 @@
 //! small tree; the top levels of a large one, renumbered to come first by
 //! [`top_levels_first`]): the AVX2 test then costs six subtractions, six multiplications and
 //! the slab comparisons for all eight children at once. The other nodes are decoded at each
-//! visit, with the same arithmetic, so every path sees the same boxes and returns obvhs's hit mask
-//! (traversal order unchanged), bit for bit.
+//! visit, with the same arithmetic, so every path sees the same boxes and returns obvhs's hit
+//! mask (traversal order unchanged), bit for bit.
 
 use glam::Vec3;
 use obvhs::cwbvh::node::{extract_byte64, CwBvhNode};
@@ -64,13 +64,13 @@ impl WideNode {
 /// nodes the first `top` indices, the decoded prefix of [`crate::accel::Accel`], hold: the
 /// ones every ray visits, rather than the root and one deep subtree.
 pub fn top_levels_first(nodes: &[CwBvhNode], top: usize) -> Vec<CwBvhNode> {
-    let children = |n: &CwBvhNode| n.child_base_idx..n.child_base_idx + n.imask.count_ones();
     const UNPLACED: u32 = u32::MAX;
-    let mut new_index = vec![UNPLACED; nodes.len()];
-    let mut order: Vec<u32> = Vec::with_capacity(nodes.len());
     if nodes.is_empty() {
         return Vec::new();
     }
+    let children = |n: &CwBvhNode| n.child_base_idx..n.child_base_idx + n.imask.count_ones();
+    let mut new_index = vec![UNPLACED; nodes.len()];
+    let mut order: Vec<u32> = Vec::with_capacity(nodes.len());
     // Breadth first, a whole group of siblings at a time, so each group stays contiguous.
     order.push(0);
     let mut next = 0;
