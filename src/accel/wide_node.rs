@@ -68,14 +68,13 @@ pub fn top_levels_first(nodes: &[CwBvhNode], top: usize) -> Vec<CwBvhNode> {
     if nodes.is_empty() {
         return Vec::new();
     }
-    let children = |n: &CwBvhNode| n.child_base_idx..n.child_base_idx + n.imask.count_ones();
     let mut new_index = vec![UNPLACED; nodes.len()];
     let mut order: Vec<u32> = Vec::with_capacity(nodes.len());
     // Breadth first, a whole group of siblings at a time, so each group stays contiguous.
     order.push(0);
     let mut next = 0;
     while next < order.len() && order.len() < top {
-        order.extend(children(&nodes[order[next] as usize]));
+        order.extend(internal_children(&nodes[order[next] as usize]));
         next += 1;
     }
     for (new, &old) in order.iter().enumerate() {
@@ -99,6 +98,12 @@ pub fn top_levels_first(nodes: &[CwBvhNode], top: usize) -> Vec<CwBvhNode> {
             n
         })
         .collect()
+}
+
+/// The indices of a node's internal children, which CWBVH keeps contiguous from
+/// `child_base_idx`.
+fn internal_children(n: &CwBvhNode) -> std::ops::Range<u32> {
+    n.child_base_idx..n.child_base_idx + n.imask.count_ones()
 }
 
 /// The rows of [`WideNode::planes`] a ray enters the children's slabs through, one per axis:
@@ -394,7 +399,7 @@ mod tests {
             );
             depth[index as usize] = Some(d);
             let n = &nodes[index as usize];
-            for child in n.child_base_idx..n.child_base_idx + n.imask.count_ones() {
+            for child in internal_children(n) {
                 stack.push((child, d + 1));
             }
         }
