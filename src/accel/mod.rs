@@ -102,7 +102,7 @@ impl Accel {
             build_params(build_tris.len()),
             &mut Duration::default(),
         );
-        // Decoded nodes are 192 bytes against the compressed 80: faster while they stay in
+        // Decoded nodes are 224 bytes against the compressed 80: faster while they stay in
         // cache (cornell-box: +7% samples/s), slower once they do not (a million triangles,
         // every node decoded: −12% rays/s on the Xeon). So a large tree keeps only its top
         // levels decoded, the nodes every ray visits, renumbered to come first; its lower

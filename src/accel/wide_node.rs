@@ -14,8 +14,9 @@
 //!
 //! [`WideNode`] keeps the decoded planes of as many nodes as stay in cache (every node of a
 //! small tree; the top levels of a large one, renumbered to come first by
-//! [`top_levels_first`]): the AVX2 test then costs six subtractions, six multiplications and
-//! the slab comparisons for all eight children at once. The other nodes are decoded at each
+//! [`top_levels_first`]), with the bits each child sets in the hit mask: the AVX2 test then
+//! costs six subtractions, six multiplications, the slab comparisons and two ANDs for all
+//! eight children at once. The other nodes are decoded at each
 //! visit, with the same arithmetic, so every path sees the same boxes and returns obvhs's hit
 //! mask (traversal order unchanged), bit for bit.
 
@@ -35,6 +36,11 @@ pub struct WideNode {
     /// The eight children's planes: row 2a their low planes on axis a, row 2a + 1 their high
     /// ones, so a ray picks its near and far rows by index ([`near_rows`]), not by a branch.
     planes: [[f32; 8]; 6],
+    /// The bits each child sets in the node's hit mask when the ray enters its box (obvhs's
+    /// `get_child_and_index_bits` worked out ahead): a leaf child its primitives' bits among
+    /// the low 24, an internal child the whole top byte, of which the ray's [`inner_bits`]
+    /// keep the one bit its octant puts the child on. Empty slots set none.
+    hit_bits: [u32; 8],
 }
 
 impl WideNode {
@@ -45,7 +51,20 @@ impl WideNode {
         let q_hi = [n.child_max_x, n.child_max_y, n.child_max_z];
         let mut w = WideNode {
             planes: [[0.0; 8]; 6],
+            hit_bits: [0; 8],
         };
+        for (c, bits) in w.hit_bits.iter_mut().enumerate() {
+            let meta = n.child_meta[c] as u32;
+            // obvhs's flag of an internal child: bits 3 and 4 of its meta byte both set (its
+            // bit index is 24 + its slot; a leaf's is its first primitive's offset, below 24).
+            *bits = if meta & (meta << 1) & 0x10 != 0 {
+                debug_assert_eq!(meta & 0x1f, 24 + c as u32, "an internal child off its slot");
+                0xff00_0000
+            } else {
+                // The unary primitive count (bits 5–7) shifted to the first primitive's bit.
+                (meta >> 5) << (meta & 0x1f)
+            };
+        }
         for a in 0..3 {
             let margin = plane_margin(p[a], e[a]);
             for c in 0..8 {
@@ -118,6 +137,15 @@ fn near_rows(negative: [bool; 3]) -> [usize; 3] {
         2 + negative[1] as usize,
         4 + negative[2] as usize,
     ]
+}
+
+/// A ray's selection from each child's [`WideNode::hit_bits`]: all of a leaf's low 24 bits,
+/// and of an internal child's top byte the bit 24 + (slot XOR octant) that obvhs's
+/// octant-dependent order puts child `slot` on (nearest child highest), so the visit costs an
+/// AND rather than decoding the node's meta bytes.
+#[inline(always)]
+fn inner_bits(oct_inv4: u32) -> [u32; 8] {
+    std::array::from_fn(|slot| (1 << (24 + (slot as u32 ^ (oct_inv4 & 7)))) | 0x00ff_ffff)
 }
 
 /// How far a node's decoded planes move outwards, relative to the largest coordinate magnitude
@@ -206,7 +234,7 @@ pub use x86::*;
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    use super::{exit_reciprocal, near_rows, plane_margin, reciprocal, WideNode};
+    use super::{exit_reciprocal, inner_bits, near_rows, plane_margin, reciprocal, WideNode};
     use glam::Vec3;
     use obvhs::cwbvh::node::CwBvhNode;
     use std::arch::x86_64::*;
@@ -218,6 +246,8 @@ mod x86 {
         inv_exit: [__m256; 3],
         /// [`near_rows`] of the direction.
         near: [usize; 3],
+        /// [`inner_bits`] of the direction's octant.
+        inner_bits: __m256i,
     }
 
     impl RaySetup {
@@ -239,6 +269,9 @@ mod x86 {
                     _mm256_set1_ps(exit_reciprocal(dir.z)),
                 ],
                 near: near_rows([dir.x < 0.0, dir.y < 0.0, dir.z < 0.0]),
+                inner_bits: _mm256_loadu_si256(
+                    inner_bits(crate::accel::traverse::octant_inv4(dir)).as_ptr() as *const _,
+                ),
             }
         }
     }
@@ -270,29 +303,28 @@ mod x86 {
                 // No closures here: one that is not inlined turns each intrinsic in it into a
                 // call.
                 let r = &self.ray;
-                let (near, far) = match self.wide.get(index) {
-                    Some(w) => (
-                        [row(w, r.near[0]), row(w, r.near[1]), row(w, r.near[2])],
-                        [
-                            row(w, r.near[0] ^ 1),
-                            row(w, r.near[1] ^ 1),
-                            row(w, r.near[2] ^ 1),
-                        ],
-                    ),
-                    None => {
-                        let (lo, hi) = decode(node);
-                        let mut near_far = (lo, hi);
-                        for a in 0..3 {
-                            // The high plane is near where the direction is negative.
-                            if r.near[a] & 1 == 1 {
-                                near_far.0[a] = hi[a];
-                                near_far.1[a] = lo[a];
-                            }
-                        }
-                        near_far
+                if let Some(w) = self.wide.get(index) {
+                    let near = [row(w, r.near[0]), row(w, r.near[1]), row(w, r.near[2])];
+                    let far = [
+                        row(w, r.near[0] ^ 1),
+                        row(w, r.near[1] ^ 1),
+                        row(w, r.near[2] ^ 1),
+                    ];
+                    let bits = _mm256_and_si256(
+                        _mm256_load_si256(w.hit_bits.as_ptr() as *const __m256i),
+                        r.inner_bits,
+                    );
+                    return or_lanes(_mm256_and_si256(bits, entered(near, far, r, t_max)));
+                }
+                let (mut near, mut far) = decode(node);
+                for a in 0..3 {
+                    // The high plane is near where the direction is negative.
+                    if r.near[a] & 1 == 1 {
+                        std::mem::swap(&mut near[a], &mut far[a]);
                     }
-                };
-                hit_mask(near, far, node, r, t_max, oct_inv4)
+                }
+                let bits = meta_bits(node, oct_inv4);
+                or_lanes(_mm256_and_si256(bits, entered(near, far, r, t_max)))
             }
         }
     }
@@ -330,21 +362,13 @@ mod x86 {
         ))
     }
 
-    /// The CWBVH hit mask of a node whose children's slabs the ray enters through the planes
-    /// `near` and leaves through `far` (obvhs's encoding: internal children in the top byte,
-    /// leaf primitives in the low 24 bits) for boxes entered within (0, t_max).
+    /// The lanes (all bits set) of the children whose slabs the ray enters through the planes
+    /// `near` and leaves through `far` at a distance within (0, t_max).
     ///
     /// # Safety
     /// The processor must have AVX2 and FMA.
     #[inline(always)]
-    unsafe fn hit_mask(
-        near: [__m256; 3],
-        far: [__m256; 3],
-        node: &CwBvhNode,
-        r: &RaySetup,
-        t_max: f32,
-        oct_inv4: u32,
-    ) -> u32 {
+    unsafe fn entered(near: [__m256; 3], far: [__m256; 3], r: &RaySetup, t_max: f32) -> __m256i {
         let mut t_enter = _mm256_setzero_ps();
         let mut t_exit = _mm256_set1_ps(t_max);
         for a in 0..3 {
@@ -355,11 +379,21 @@ mod x86 {
             let exit = _mm256_mul_ps(_mm256_sub_ps(far[a], o), r.inv_exit[a]);
             t_exit = _mm256_min_ps(t_exit, exit);
         }
-        let entered = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LE_OQ>(t_enter, t_exit));
-        // obvhs's `get_child_and_index_bits`, one child per lane: a child's meta byte holds
-        // its unary primitive count (or 1 for an internal child) in bits 5–7 and the bit it
-        // lands on in bits 0–4; an internal child's bit (24 + slot) is permuted by the ray's
-        // octant so the nearest child ends up highest.
+        _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LE_OQ>(t_enter, t_exit))
+    }
+
+    /// The bits each child of a compressed node sets in its hit mask (obvhs's encoding:
+    /// internal children in the top byte, leaf primitives in the low 24 bits), decoded from
+    /// its meta bytes as obvhs's `get_child_and_index_bits` does, one child per lane: a
+    /// child's meta byte holds its unary primitive count (or 1 for an internal child) in bits
+    /// 5–7 and the bit it lands on in bits 0–4; an internal child's bit (24 + slot) is
+    /// permuted by the ray's octant so the nearest child ends up highest. (A decoded node
+    /// keeps these worked out: [`WideNode::hit_bits`].)
+    ///
+    /// # Safety
+    /// The processor must have AVX2 and FMA.
+    #[inline(always)]
+    unsafe fn meta_bits(node: &CwBvhNode, oct_inv4: u32) -> __m256i {
         let meta = _mm256_cvtepu8_epi32(_mm_loadl_epi64(node.child_meta.as_ptr() as *const _));
         let flag = _mm256_set1_epi32(0x10);
         let inner = _mm256_cmpeq_epi32(
@@ -372,8 +406,15 @@ mod x86 {
             _mm256_set1_epi32(0x1f),
         );
         let child_bits = _mm256_and_si256(_mm256_srli_epi32::<5>(meta), _mm256_set1_epi32(7));
-        let bits = _mm256_and_si256(_mm256_sllv_epi32(child_bits, bit_index), entered);
-        // OR of the eight lanes.
+        _mm256_sllv_epi32(child_bits, bit_index)
+    }
+
+    /// The OR of eight lanes: a node's hit mask from its entered children's bits.
+    ///
+    /// # Safety
+    /// The processor must have AVX2 and FMA.
+    #[inline(always)]
+    unsafe fn or_lanes(bits: __m256i) -> u32 {
         let x = _mm_or_si128(
             _mm256_castsi256_si128(bits),
             _mm256_extracti128_si256::<1>(bits),
@@ -456,5 +497,37 @@ mod tests {
             after.sort_unstable();
             assert_eq!(before, after, "top {top}");
         }
+    }
+
+    /// A decoded node's [`WideNode::hit_bits`], selected by a ray's [`inner_bits`], are the
+    /// bits obvhs's `get_child_and_index_bits` gives each child, for every node and octant,
+    /// leaves and internal children alike (the test counts both, so it cannot pass vacuously).
+    #[test]
+    fn decoded_hit_bits_are_obvhs_child_bits() {
+        let tree = crate::bench::height_field(40).accel;
+        let (mut leaves, mut inner) = (0, 0);
+        for node in &tree.nodes {
+            let w = WideNode::decode(node);
+            for octant in 0..8u32 {
+                let oct_inv4 = octant * 0x0101_0101;
+                let selection = inner_bits(oct_inv4);
+                let (child_bits8, bit_index8) = node.get_child_and_index_bits(oct_inv4);
+                for (c, (bits, selected)) in w.hit_bits.iter().zip(selection).enumerate() {
+                    let expected = extract_byte64(child_bits8, c) << extract_byte64(bit_index8, c);
+                    assert_eq!(bits & selected, expected, "{node:?} child {c}");
+                    if octant == 0 && expected != 0 {
+                        *(if expected >= 1 << 24 {
+                            &mut inner
+                        } else {
+                            &mut leaves
+                        }) += 1;
+                    }
+                }
+            }
+        }
+        assert!(
+            leaves > 100 && inner > 100,
+            "{leaves} leaves, {inner} internal children"
+        );
     }
 }
