@@ -49,8 +49,9 @@ pub struct Hit {
 pub struct Accel {
     nodes: Vec<CwBvhNode>,
     /// The eight child boxes of the first nodes (all of them in a small tree, the top levels
-    /// of a large one) decoded to f32 (conservatively rounded), for the AVX2 node test: the
-    /// same tree and traversal order, without unpacking bytes per visit.
+    /// of a large one) decoded to f32 (conservatively rounded), with each child's hit-mask
+    /// bits, for the AVX2 node test: the same tree and traversal order, without unpacking
+    /// bytes per visit.
     wide: Vec<WideNode>,
     /// Each node's leaf primitives, eight to a block: the primitive at offset k of node n
     /// (bit k of its hit mask) is lane k % 8 of block `first_block[n] + k / 8`.
@@ -104,7 +105,7 @@ impl Accel {
         );
         // Decoded nodes are 224 bytes against the compressed 80: faster while they stay in
         // cache (cornell-box: +7% samples/s), slower once they do not (a million triangles,
-        // every node decoded: −12% rays/s on the Xeon). So a large tree keeps only its top
+        // every node decoded: −12% rays/s on the Xeon; both measured with 192-byte nodes). So a large tree keeps only its top
         // levels decoded, the nodes every ray visits, renumbered to come first; its lower
         // levels are tested compressed.
         if bvh.nodes.len() > decoded {
@@ -134,7 +135,7 @@ impl Accel {
         self.triangles
     }
 
-    /// Bytes of the tree: compressed nodes, decoded boxes (small trees only) and triangle
+    /// Bytes of the tree: compressed nodes, decoded nodes (a large tree's top levels) and triangle
     /// blocks, whose lanes a node's leaves leave unused are counted too.
     pub fn memory_bytes(&self) -> usize {
         use std::mem::size_of;

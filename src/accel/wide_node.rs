@@ -38,42 +38,61 @@ pub struct WideNode {
     planes: [[f32; 8]; 6],
     /// The bits each child sets in the node's hit mask when the ray enters its box (obvhs's
     /// `get_child_and_index_bits` worked out ahead): a leaf child its primitives' bits among
-    /// the low 24, an internal child the whole top byte, of which the ray's [`inner_bits`]
-    /// keep the one bit its octant puts the child on. Empty slots set none.
+    /// the low 24, an internal child the whole top byte, of which the ray's
+    /// [`hit_bits_selection`] keeps the one bit its octant puts the child on. Empty slots set
+    /// none. Read by the AVX2 test only.
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     hit_bits: [u32; 8],
 }
 
+// The AVX2 test loads `hit_bits` with an aligned load.
+const _: () = assert!(std::mem::offset_of!(WideNode, hit_bits) % 32 == 0);
+
 impl WideNode {
     pub fn decode(n: &CwBvhNode) -> Self {
-        let e = n.compute_extent();
-        let (p, e) = ([n.p.x, n.p.y, n.p.z], [e.x, e.y, e.z]);
-        let q_lo = [n.child_min_x, n.child_min_y, n.child_min_z];
-        let q_hi = [n.child_max_x, n.child_max_y, n.child_max_z];
-        let mut w = WideNode {
-            planes: [[0.0; 8]; 6],
-            hit_bits: [0; 8],
-        };
-        for (c, bits) in w.hit_bits.iter_mut().enumerate() {
-            let meta = n.child_meta[c] as u32;
-            // obvhs's flag of an internal child: bits 3 and 4 of its meta byte both set (its
-            // bit index is 24 + its slot; a leaf's is its first primitive's offset, below 24).
-            *bits = if meta & (meta << 1) & 0x10 != 0 {
-                debug_assert_eq!(meta & 0x1f, 24 + c as u32, "an internal child off its slot");
-                0xff00_0000
-            } else {
-                // The unary primitive count (bits 5–7) shifted to the first primitive's bit.
-                (meta >> 5) << (meta & 0x1f)
-            };
+        WideNode {
+            planes: decoded_planes(n),
+            hit_bits: child_hit_bits(n),
         }
-        for a in 0..3 {
-            let margin = plane_margin(p[a], e[a]);
-            for c in 0..8 {
-                w.planes[2 * a][c] = (p[a] + e[a] * q_lo[a][c] as f32) - margin;
-                w.planes[2 * a + 1][c] = (p[a] + e[a] * q_hi[a][c] as f32) + margin;
-            }
-        }
-        w
     }
+}
+
+/// Node `n`'s child boxes as conservatively rounded planes, in [`WideNode::planes`]' rows.
+fn decoded_planes(n: &CwBvhNode) -> [[f32; 8]; 6] {
+    let e = n.compute_extent();
+    let (p, e) = ([n.p.x, n.p.y, n.p.z], [e.x, e.y, e.z]);
+    let q_lo = [n.child_min_x, n.child_min_y, n.child_min_z];
+    let q_hi = [n.child_max_x, n.child_max_y, n.child_max_z];
+    let mut planes = [[0.0; 8]; 6];
+    for a in 0..3 {
+        let margin = plane_margin(p[a], e[a]);
+        for c in 0..8 {
+            planes[2 * a][c] = (p[a] + e[a] * q_lo[a][c] as f32) - margin;
+            planes[2 * a + 1][c] = (p[a] + e[a] * q_hi[a][c] as f32) + margin;
+        }
+    }
+    planes
+}
+
+/// Node `n`'s [`WideNode::hit_bits`], from its meta bytes.
+fn child_hit_bits(n: &CwBvhNode) -> [u32; 8] {
+    std::array::from_fn(|c| {
+        let meta = n.child_meta[c] as u32;
+        if n.imask & (1 << c) != 0 {
+            // obvhs gives an internal child the meta byte 0b001 (one "primitive") over bit
+            // index 24 + its slot, which the octant then permutes.
+            debug_assert_eq!(
+                meta,
+                0x20 | (24 + c as u32),
+                "an internal child off its slot"
+            );
+            0xff00_0000
+        } else {
+            // A leaf's unary primitive count (bits 5–7) shifted to its first primitive's bit
+            // (bits 0–4, below 24); an empty slot's meta byte is 0.
+            (meta >> 5) << (meta & 0x1f)
+        }
+    })
 }
 
 /// Renumbers a CWBVH's nodes so that its top levels come first, breadth first, until at least
@@ -142,9 +161,11 @@ fn near_rows(negative: [bool; 3]) -> [usize; 3] {
 /// A ray's selection from each child's [`WideNode::hit_bits`]: all of a leaf's low 24 bits,
 /// and of an internal child's top byte the bit 24 + (slot XOR octant) that obvhs's
 /// octant-dependent order puts child `slot` on (nearest child highest), so the visit costs an
-/// AND rather than decoding the node's meta bytes.
+/// AND rather than decoding the node's meta bytes. `oct_inv4` is in obvhs's form (the octant,
+/// 0–7, in every byte).
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 #[inline(always)]
-fn inner_bits(oct_inv4: u32) -> [u32; 8] {
+fn hit_bits_selection(oct_inv4: u32) -> [u32; 8] {
     std::array::from_fn(|slot| (1 << (24 + (slot as u32 ^ (oct_inv4 & 7)))) | 0x00ff_ffff)
 }
 
@@ -210,14 +231,16 @@ impl PortableNodes {
 }
 
 impl crate::accel::NodeTest for PortableNodes {
+    // `c` indexes a column of every plane row and a byte of both masks alike.
+    #[allow(clippy::needless_range_loop)]
     fn hit_mask(&self, _: usize, node: &CwBvhNode, t_max: f32, oct_inv4: u32) -> u32 {
-        let w = WideNode::decode(node);
+        let planes = decoded_planes(node);
         let (child_bits8, bit_index8) = node.get_child_and_index_bits(oct_inv4);
         let mut mask = 0;
         for c in 0..8 {
             let (mut t_enter, mut t_exit) = (0.0f32, t_max);
             for (a, &near_row) in self.near.iter().enumerate() {
-                let (near, far) = (w.planes[near_row][c], w.planes[near_row ^ 1][c]);
+                let (near, far) = (planes[near_row][c], planes[near_row ^ 1][c]);
                 t_enter = t_enter.max((near - self.origin[a]) * self.inv[a]);
                 t_exit = t_exit.min((far - self.origin[a]) * self.inv_exit[a]);
             }
@@ -234,7 +257,9 @@ pub use x86::*;
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    use super::{exit_reciprocal, inner_bits, near_rows, plane_margin, reciprocal, WideNode};
+    use super::{
+        exit_reciprocal, hit_bits_selection, near_rows, plane_margin, reciprocal, WideNode,
+    };
     use glam::Vec3;
     use obvhs::cwbvh::node::CwBvhNode;
     use std::arch::x86_64::*;
@@ -246,8 +271,11 @@ mod x86 {
         inv_exit: [__m256; 3],
         /// [`near_rows`] of the direction.
         near: [usize; 3],
-        /// [`inner_bits`] of the direction's octant.
-        inner_bits: __m256i,
+        /// The direction's octant in obvhs's form, which the traversal passes to every node
+        /// test too.
+        oct_inv4: u32,
+        /// [`hit_bits_selection`] of that octant.
+        selection: __m256i,
     }
 
     impl RaySetup {
@@ -256,6 +284,7 @@ mod x86 {
         #[inline(always)]
         pub unsafe fn new(origin: Vec3, dir: Vec3) -> Self {
             let inv = |d: f32| _mm256_set1_ps(reciprocal(d));
+            let oct_inv4 = crate::accel::traverse::octant_inv4(dir);
             RaySetup {
                 origin: [
                     _mm256_set1_ps(origin.x),
@@ -269,9 +298,8 @@ mod x86 {
                     _mm256_set1_ps(exit_reciprocal(dir.z)),
                 ],
                 near: near_rows([dir.x < 0.0, dir.y < 0.0, dir.z < 0.0]),
-                inner_bits: _mm256_loadu_si256(
-                    inner_bits(crate::accel::traverse::octant_inv4(dir)).as_ptr() as *const _,
-                ),
+                oct_inv4,
+                selection: _mm256_loadu_si256(hit_bits_selection(oct_inv4).as_ptr() as *const _),
             }
         }
     }
@@ -303,6 +331,9 @@ mod x86 {
                 // No closures here: one that is not inlined turns each intrinsic in it into a
                 // call.
                 let r = &self.ray;
+                // The decoded path selects by the ray's own octant, the compressed one by the
+                // argument: the same value, from the same direction.
+                debug_assert_eq!(oct_inv4, r.oct_inv4);
                 if let Some(w) = self.wide.get(index) {
                     let near = [row(w, r.near[0]), row(w, r.near[1]), row(w, r.near[2])];
                     let far = [
@@ -310,9 +341,10 @@ mod x86 {
                         row(w, r.near[1] ^ 1),
                         row(w, r.near[2] ^ 1),
                     ];
+                    // Aligned: a WideNode is, and so is its `hit_bits` (asserted at the struct).
                     let bits = _mm256_and_si256(
                         _mm256_load_si256(w.hit_bits.as_ptr() as *const __m256i),
-                        r.inner_bits,
+                        r.selection,
                     );
                     return or_lanes(_mm256_and_si256(bits, entered(near, far, r, t_max)));
                 }
@@ -499,7 +531,7 @@ mod tests {
         }
     }
 
-    /// A decoded node's [`WideNode::hit_bits`], selected by a ray's [`inner_bits`], are the
+    /// A decoded node's [`WideNode::hit_bits`], selected by a ray's [`hit_bits_selection`], are the
     /// bits obvhs's `get_child_and_index_bits` gives each child, for every node and octant,
     /// leaves and internal children alike (the test counts both, so it cannot pass vacuously).
     #[test]
@@ -510,17 +542,17 @@ mod tests {
             let w = WideNode::decode(node);
             for octant in 0..8u32 {
                 let oct_inv4 = octant * 0x0101_0101;
-                let selection = inner_bits(oct_inv4);
+                let selection = hit_bits_selection(oct_inv4);
                 let (child_bits8, bit_index8) = node.get_child_and_index_bits(oct_inv4);
                 for (c, (bits, selected)) in w.hit_bits.iter().zip(selection).enumerate() {
                     let expected = extract_byte64(child_bits8, c) << extract_byte64(bit_index8, c);
                     assert_eq!(bits & selected, expected, "{node:?} child {c}");
                     if octant == 0 && expected != 0 {
-                        *(if expected >= 1 << 24 {
-                            &mut inner
+                        if expected >= 1 << 24 {
+                            inner += 1;
                         } else {
-                            &mut leaves
-                        }) += 1;
+                            leaves += 1;
+                        }
                     }
                 }
             }
