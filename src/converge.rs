@@ -944,9 +944,10 @@ impl Live {
 /// Renders every one of `runs` (label, settings) for `opts.time` render seconds, as
 /// [`run_one`] does for one, but taking turns: all sessions are open at once, and the one with
 /// the least render time so far renders next, for a turn of [`slice_for`] its render time or
-/// up to its next checkpoint, while the others are paused. So whatever else the machine is doing (a shared
-/// machine's load comes and goes over seconds) falls on every integrator alike, and their
-/// times stay comparable; paused time is not render time, so the figures are unchanged by it.
+/// up to its next checkpoint, while the others are paused. So whatever else the machine is
+/// doing (a shared machine's load comes and goes over seconds) falls on every integrator
+/// alike, and their times stay comparable; paused time is not render time, so the figures are
+/// unchanged by it.
 /// `progress` hears each checkpoint with its run's index.
 pub fn run_all(
     scene: Arc<Scene>,

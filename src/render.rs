@@ -123,8 +123,8 @@ impl CameraPass<'_> {
     }
 }
 
-/// Renders pass number `pass` into `film`. Returns false if `stop` said so before every band was done
-/// (the bands that finished keep their extra pass; the film stays consistent).
+/// Renders pass number `pass` into `film`. Returns false if `stop` said so before every band
+/// was done (the bands that finished keep their extra pass; the film stays consistent).
 pub fn render_pass(
     ctx: &PassContext,
     film: &Film,

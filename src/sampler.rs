@@ -522,8 +522,9 @@ mod tests {
         }
     }
 
-    /// The first 2^k scrambled Sobol points of a pixel must put exactly one point in each of the
-    /// 2^k elementary intervals of every shape (a (0,k,2)-net): that is what makes it low-discrepancy.
+    /// The first 2^k scrambled Sobol points of a pixel must put exactly one point in each of
+    /// the 2^k elementary intervals of every shape (a (0,k,2)-net): that is what makes it
+    /// low-discrepancy.
     #[test]
     fn sobol_prefixes_are_nets() {
         let k = 6u32;

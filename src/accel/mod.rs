@@ -105,9 +105,9 @@ impl Accel {
         );
         // Decoded nodes are 224 bytes against the compressed 80: faster while they stay in
         // cache (cornell-box: +7% samples/s), slower once they do not (a million triangles,
-        // every node decoded: −12% rays/s on the Xeon; both measured with 192-byte nodes). So a large tree keeps only its top
-        // levels decoded, the nodes every ray visits, renumbered to come first; its lower
-        // levels are tested compressed.
+        // every node decoded: −12% rays/s on the Xeon; both measured with 192-byte nodes).
+        // So a large tree keeps only its top levels decoded, the nodes every ray visits,
+        // renumbered to come first; its lower levels are tested compressed.
         if bvh.nodes.len() > decoded {
             bvh.nodes = wide_node::top_levels_first(&bvh.nodes, decoded);
         }

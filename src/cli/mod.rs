@@ -171,7 +171,8 @@ enum Command {
         /// Sampler for the integrator runs (default: each integrator's)
         #[arg(long)]
         sampler: Option<String>,
-        /// Also time Mitsuba 3 (`path` and `ptracer`) on the same scenes (needs `pip install mitsuba numpy`)
+        /// Also time Mitsuba 3 (`path` and `ptracer`) on the same scenes (needs
+        /// `pip install mitsuba numpy`)
         #[arg(long)]
         mitsuba: bool,
         /// Instead of the other tables: closest-hit and shadow rays/s of our BVH against Embree's
@@ -180,7 +181,8 @@ enum Command {
         /// height field unless --scene names others)
         #[arg(long)]
         embree: bool,
-        /// Scenes for the integrator table (built-in names or files; repeatable; default cornell-box)
+        /// Scenes for the integrator table (built-in names or files; repeatable; default
+        /// cornell-box)
         #[arg(long = "scene", value_name = "SCENE")]
         scenes: Vec<String>,
         /// Integrators for the table (repeatable; default: every registered one)

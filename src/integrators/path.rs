@@ -179,11 +179,12 @@ impl PathTracer {
         let mut prev_pdf = 0.0f32;
         let mut prev_p = origin;
         let mut depth = 1u32; // segments of the path so far, counting the ray about to be traced
-                              // Same dimension layout at every vertex, whichever branches run: the two 2D warps get
-                              // their own Sobol pairs; the discrete choices share one. Each vertex's numbers are
-                              // drawn one vertex ahead: they do not depend on the path, and a Sobol draw is a long
-                              // chain of dependent multiplies that then runs while the ray is traced instead of
-                              // stalling the vertex that needs it.
+
+        // Same dimension layout at every vertex, whichever branches run: the two 2D warps get
+        // their own Sobol pairs; the discrete choices share one. Each vertex's numbers are
+        // drawn one vertex ahead: they do not depend on the path, and a Sobol draw is a long
+        // chain of dependent multiplies that then runs while the ray is traced instead of
+        // stalling the vertex that needs it.
         let mut u_vertex: [_; 4] = sampler.next_2d_array();
         while let Some(hit) = tracer.intersect(origin, dir, skip) {
             let si = SurfaceInteraction::from_hit(scene, &hit);

@@ -46,7 +46,8 @@ pub fn square_to_uniform_sphere(u: Vec2) -> Vec3 {
 
 pub const UNIFORM_SPHERE_PDF: f32 = 1.0 / (4.0 * PI);
 
-/// Uniform direction in the cone around +z of half-angle acos(cos_max); pdf = 1 / (2π(1 − cos_max)).
+/// Uniform direction in the cone around +z of half-angle acos(cos_max);
+/// pdf = 1 / (2π(1 − cos_max)).
 #[inline]
 pub fn square_to_uniform_cone(u: Vec2, cos_max: f32) -> Vec3 {
     let z = 1.0 - u.x * (1.0 - cos_max);
