@@ -288,6 +288,7 @@ impl Accel {
             &self.nodes,
             oct,
             &mut t,
+            !ANY,
             |index, node, t| nodes.hit_mask(index, node, t, oct),
             |index, _, mask, t| {
                 for (block, mut lanes) in self.node_blocks(index, mask) {
@@ -339,9 +340,17 @@ fn every_hit(_: u32, _: f32, _: f32) -> bool {
 }
 
 /// A node test: the CWBVH hit mask of node `index` (obvhs's encoding: internal children in
-/// the top byte, leaf primitives in the low 24 bits) for boxes entered before `t_max`.
+/// the top byte, leaf primitives in the low 24 bits) for boxes entered before `t_max`, and
+/// where its entered leaf boxes begin.
 trait NodeTest {
-    fn hit_mask(&self, index: usize, node: &CwBvhNode, t_max: f32, oct_inv4: u32) -> u32;
+    type Leaves: traverse::LeafEntry;
+    fn hit_mask(
+        &self,
+        index: usize,
+        node: &CwBvhNode,
+        t_max: f32,
+        oct_inv4: u32,
+    ) -> (u32, Self::Leaves);
 }
 
 /// A triangle-block test: the nearest hit in (0, t_max) among a block's `lanes` (with `ANY`,
@@ -540,6 +549,65 @@ mod tests {
             }
             assert!(hits > 1000 && blocked > 1000, "{hits} {blocked}");
         }
+    }
+
+    /// A node's leaves put off behind its internal children (closest-hit queries) find the
+    /// same hits as leaves tested at once, with fewer block tests: on `lamp-caustic`'s camera
+    /// rays, which meet the sphere, the ring or the table before the floor and wall that sit
+    /// in leaves near the root, about 0.64 as many (1.72 against 2.70 a ray over 128² camera
+    /// rays, 8 passes).
+    #[test]
+    fn deferred_leaves_find_the_same_hits_with_fewer_block_tests() {
+        let scene = std::sync::Arc::new(crate::scene::builtin::open("lamp-caustic").unwrap());
+        let (rays, _) = crate::bench::integrator_rays(&scene, "mis", &[], 48, 1).unwrap();
+        let camera_rays: Vec<_> = rays
+            .iter()
+            .filter(|r| !r.shadow && r.skip[0] == NO_TRIANGLE)
+            .collect();
+        assert_eq!(camera_rays.len(), 48 * 48);
+        let accel = &scene.accel;
+        let walk = |o: Vec3, d: Vec3, t_max: f32, defer: bool| {
+            let d = d + Vec3::ZERO;
+            let nodes = wide_node::PortableNodes::new(o, d);
+            let blocks = PortableBlocks {
+                ray: triangles::ShearedRay::new(o, d),
+                skip: [NO_TRIANGLE; 2],
+            };
+            let oct = octant_inv4(d);
+            let (mut t, mut hit, mut tests) = (t_max, None, 0);
+            traverse(
+                &accel.nodes,
+                oct,
+                &mut t,
+                defer,
+                |index, node, t| nodes.hit_mask(index, node, t, oct),
+                |index, _, mask, t| {
+                    for (block, lanes) in accel.node_blocks(index, mask) {
+                        tests += 1;
+                        if let Some(h) = blocks.nearest::<false>(block, lanes, *t) {
+                            *t = h.t;
+                            hit = Some((block.id[h.lane], h.t));
+                        }
+                    }
+                    false
+                },
+            );
+            (hit, tests)
+        };
+        let (mut at_once, mut deferred) = (0, 0);
+        for r in &camera_rays {
+            let (a, tests_a) = walk(r.origin, r.dir, r.t_max, false);
+            let (b, tests_b) = walk(r.origin, r.dir, r.t_max, true);
+            assert_eq!(a, b);
+            let fast = accel.intersect(r.origin, r.dir, r.t_max, NO_TRIANGLE);
+            assert_eq!(a, fast.map(|h| (h.triangle, h.t)));
+            (at_once, deferred) = (at_once + tests_a, deferred + tests_b);
+        }
+        let ratio = deferred as f64 / at_once as f64;
+        assert!(
+            ratio < 0.75,
+            "{deferred} block tests deferred, {at_once} at once"
+        );
     }
 
     /// Axis-aligned rays hit whatever the sign of their zero components (a directional light

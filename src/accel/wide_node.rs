@@ -231,12 +231,14 @@ impl PortableNodes {
 }
 
 impl crate::accel::NodeTest for PortableNodes {
+    type Leaves = f32;
+
     // `c` indexes a column of every plane row and a byte of both masks alike.
     #[allow(clippy::needless_range_loop)]
-    fn hit_mask(&self, _: usize, node: &CwBvhNode, t_max: f32, oct_inv4: u32) -> u32 {
+    fn hit_mask(&self, _: usize, node: &CwBvhNode, t_max: f32, oct_inv4: u32) -> (u32, f32) {
         let planes = decoded_planes(node);
         let (child_bits8, bit_index8) = node.get_child_and_index_bits(oct_inv4);
-        let mut mask = 0;
+        let (mut mask, mut leaf_entry) = (0, f32::INFINITY);
         for c in 0..8 {
             let (mut t_enter, mut t_exit) = (0.0f32, t_max);
             for (a, &near_row) in self.near.iter().enumerate() {
@@ -245,10 +247,15 @@ impl crate::accel::NodeTest for PortableNodes {
                 t_exit = t_exit.min((far - self.origin[a]) * self.inv_exit[a]);
             }
             if t_enter <= t_exit {
-                mask |= extract_byte64(child_bits8, c) << extract_byte64(bit_index8, c);
+                let bits = extract_byte64(child_bits8, c) << extract_byte64(bit_index8, c);
+                mask |= bits;
+                // A leaf child sets primitive bits, as the AVX2 test tells them apart.
+                if bits & 0x00ff_ffff != 0 {
+                    leaf_entry = leaf_entry.min(t_enter);
+                }
             }
         }
-        mask
+        (mask, leaf_entry)
     }
 }
 
@@ -260,6 +267,7 @@ mod x86 {
     use super::{
         exit_reciprocal, hit_bits_selection, near_rows, plane_margin, reciprocal, WideNode,
     };
+    use crate::accel::traverse::LeafEntry;
     use glam::Vec3;
     use obvhs::cwbvh::node::CwBvhNode;
     use std::arch::x86_64::*;
@@ -323,9 +331,49 @@ mod x86 {
         }
     }
 
-    impl crate::accel::NodeTest for Avx2Nodes<'_> {
+    /// A node's entered children's hit bits and entry distances, lane by lane, from which
+    /// [`LeafEntry::nearest`] works out the nearest leaf box only when the traversal asks.
+    pub struct Avx2Leaves {
+        bits: __m256i,
+        t_enter: __m256,
+    }
+
+    impl LeafEntry for Avx2Leaves {
         #[inline(always)]
-        fn hit_mask(&self, index: usize, node: &CwBvhNode, t_max: f32, oct_inv4: u32) -> u32 {
+        fn nearest(&self) -> f32 {
+            // SAFETY: an Avx2Leaves comes only from an Avx2Nodes test, which exists only
+            // where the processor has AVX2 and FMA.
+            unsafe {
+                // A lane is an entered leaf child where it sets primitive bits (internal
+                // children set the top byte only, empty and missed slots nothing).
+                let none = _mm256_cmpeq_epi32(
+                    _mm256_and_si256(self.bits, _mm256_set1_epi32(0x00ff_ffff)),
+                    _mm256_setzero_si256(),
+                );
+                let t = _mm256_blendv_ps(
+                    self.t_enter,
+                    _mm256_set1_ps(f32::INFINITY),
+                    _mm256_castsi256_ps(none),
+                );
+                let x = _mm_min_ps(_mm256_castps256_ps128(t), _mm256_extractf128_ps::<1>(t));
+                let x = _mm_min_ps(x, _mm_movehl_ps(x, x));
+                let x = _mm_min_ss(x, _mm_shuffle_ps::<0b01>(x, x));
+                _mm_cvtss_f32(x)
+            }
+        }
+    }
+
+    impl crate::accel::NodeTest for Avx2Nodes<'_> {
+        type Leaves = Avx2Leaves;
+
+        #[inline(always)]
+        fn hit_mask(
+            &self,
+            index: usize,
+            node: &CwBvhNode,
+            t_max: f32,
+            oct_inv4: u32,
+        ) -> (u32, Avx2Leaves) {
             // SAFETY: an Avx2Nodes exists only where the processor has AVX2 and FMA (`new`).
             unsafe {
                 // No closures here: one that is not inlined turns each intrinsic in it into a
@@ -346,7 +394,7 @@ mod x86 {
                         _mm256_load_si256(w.hit_bits.as_ptr() as *const __m256i),
                         r.selection,
                     );
-                    return or_lanes(_mm256_and_si256(bits, entered(near, far, r, t_max)));
+                    return hits(bits, entered(near, far, r, t_max));
                 }
                 let (mut near, mut far) = decode(node);
                 for a in 0..3 {
@@ -356,9 +404,20 @@ mod x86 {
                     }
                 }
                 let bits = meta_bits(node, oct_inv4);
-                or_lanes(_mm256_and_si256(bits, entered(near, far, r, t_max)))
+                hits(bits, entered(near, far, r, t_max))
             }
         }
+    }
+
+    /// The hit mask and leaf entries from each child's `bits` and the slab test's
+    /// `(entered lanes, entry distances)`.
+    ///
+    /// # Safety
+    /// The processor must have AVX2 and FMA.
+    #[inline(always)]
+    unsafe fn hits(bits: __m256i, (entered, t_enter): (__m256i, __m256)) -> (u32, Avx2Leaves) {
+        let bits = _mm256_and_si256(bits, entered);
+        (or_lanes(bits), Avx2Leaves { bits, t_enter })
     }
 
     /// Row `i` of a node's decoded planes; `i` is below 6 (a row of [`near_rows`] or its
@@ -395,12 +454,18 @@ mod x86 {
     }
 
     /// The lanes (all bits set) of the children whose slabs the ray enters through the planes
-    /// `near` and leaves through `far` at a distance within (0, t_max).
+    /// `near` and leaves through `far` at a distance within (0, t_max), and each lane's entry
+    /// distance.
     ///
     /// # Safety
     /// The processor must have AVX2 and FMA.
     #[inline(always)]
-    unsafe fn entered(near: [__m256; 3], far: [__m256; 3], r: &RaySetup, t_max: f32) -> __m256i {
+    unsafe fn entered(
+        near: [__m256; 3],
+        far: [__m256; 3],
+        r: &RaySetup,
+        t_max: f32,
+    ) -> (__m256i, __m256) {
         let mut t_enter = _mm256_setzero_ps();
         let mut t_exit = _mm256_set1_ps(t_max);
         for a in 0..3 {
@@ -411,7 +476,10 @@ mod x86 {
             let exit = _mm256_mul_ps(_mm256_sub_ps(far[a], o), r.inv_exit[a]);
             t_exit = _mm256_min_ps(t_exit, exit);
         }
-        _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LE_OQ>(t_enter, t_exit))
+        (
+            _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LE_OQ>(t_enter, t_exit)),
+            t_enter,
+        )
     }
 
     /// The bits each child of a compressed node sets in its hit mask (obvhs's encoding:
