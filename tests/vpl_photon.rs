@@ -456,10 +456,20 @@ fn vpl_extremes_in_the_furnace() {
             3,
             e,
         ),
-        ("clamp 1e-9", vec![("clamp", "1e-9")], 16, 4, 8, direct),
+        // 16 light paths a pass, not the default 1 024: clamped to 4·10⁻⁹ of themselves the
+        // VPLs add nothing but their shadow rays, and compensation evaluates them again at
+        // every BSDF-sampled bounce (at 1 024 this test took 6½ of CI's 90 minutes).
+        (
+            "clamp 1e-9",
+            vec![("clamp", "1e-9"), ("vpls", "16")],
+            16,
+            4,
+            8,
+            direct,
+        ),
         (
             "clamp 1e-9 compensated",
-            vec![("clamp", "1e-9"), ("compensate", "on")],
+            vec![("clamp", "1e-9"), ("compensate", "on"), ("vpls", "16")],
             16,
             16,
             8,
