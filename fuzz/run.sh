@@ -34,7 +34,8 @@ case $target in
         ;;
 esac
 
-# Built as the shipped binary is (release, no debug assertions) with AddressSanitizer and with
+# Built in the release profile, as the shipped binary is without debug assertions (but with the
+# dependencies at opt-level 1: fuzz/Cargo.toml says why), with AddressSanitizer and with
 # overflow checks: obvhs validates every BVH it builds when debug assertions are on, and its
 # assertion on the tree's depth fired on a scene of many coincident instances (see the README,
 # "Bad input"; exact copies are now built once, nearly coincident ones can still deepen it),
