@@ -107,6 +107,15 @@ impl CameraView {
     /// image: what a light-path vertex connects through.
     #[inline(always)]
     pub fn raster_position(&self, p: Vec3) -> Option<Vec2> {
+        let r = self.project(p)?;
+        let size = self.size;
+        (r.x >= 0.0 && r.y >= 0.0 && r.x < size.x && r.y < size.y).then_some(r)
+    }
+
+    /// Where a world point projects on the raster's plane, inside the image or not; None when
+    /// it is not in front of the camera.
+    #[inline(always)]
+    pub fn project(&self, p: Vec3) -> Option<Vec2> {
         let (camera, size) = (&self.camera, self.size);
         let d = p - camera.position;
         let z = d.dot(camera.forward);
@@ -116,8 +125,10 @@ impl CameraView {
         let aspect = size.x / size.y;
         let sx = d.dot(camera.right) / (z * self.tan_half * aspect);
         let sy = d.dot(camera.up) / (z * self.tan_half);
-        let r = Vec2::new((sx + 1.0) * 0.5 * size.x, (1.0 - sy) * 0.5 * size.y);
-        (r.x >= 0.0 && r.y >= 0.0 && r.x < size.x && r.y < size.y).then_some(r)
+        Some(Vec2::new(
+            (sx + 1.0) * 0.5 * size.x,
+            (1.0 - sy) * 0.5 * size.y,
+        ))
     }
 
     /// Joins a world point to the camera: None when it is behind the camera or off the image.

@@ -13,6 +13,7 @@ use super::params::{common_params, ParamValues};
 use super::{CameraPhase, Integrator, IntegratorInfo};
 use crate::accel::NO_TRIANGLE;
 use crate::interaction::SurfaceInteraction;
+use crate::light::EmitterFootprint;
 use crate::pass::{CameraSample, LightPhase};
 use crate::path_vertex::{
     connect_to_camera, trace_light_subpath, MisConstants, Roulette, WalkSettings,
@@ -70,13 +71,20 @@ impl Integrator for LightTracer {
                 },
             );
         })?;
-        Some(Box::new(self))
+        Some(Box::new(LightsSeenDirectly {
+            footprint: EmitterFootprint::new(phase.scene, &phase.view),
+        }))
     }
 }
 
-impl CameraPhase for LightTracer {
-    /// Lights seen directly: paths of one segment, which no light sub-path joined to the
-    /// camera makes.
+/// The camera phase: lights seen directly, paths of one segment, which no light sub-path
+/// joined to the camera makes. Its camera ray is traced only where an emitter's projection
+/// may lie ([`EmitterFootprint`]): elsewhere it could find nothing to add.
+struct LightsSeenDirectly {
+    footprint: EmitterFootprint,
+}
+
+impl CameraPhase for LightsSeenDirectly {
     fn radiance(
         &self,
         tracer: &mut Tracer,
@@ -84,6 +92,9 @@ impl CameraPhase for LightTracer {
         _: &mut Sampler,
         out: &mut [Color],
     ) {
+        if !self.footprint.may_see_emitter(sample.raster) {
+            return;
+        }
         let scene = tracer.scene;
         if let Some(hit) = tracer.intersect(sample.origin, sample.dir, NO_TRIANGLE) {
             if scene.triangle_light[hit.triangle as usize] != u32::MAX

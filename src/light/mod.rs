@@ -8,9 +8,11 @@
 
 mod distribution;
 mod emission;
+mod on_screen;
 
 pub use distribution::Distribution1D;
 pub use emission::{pdf_le, sample_le, EmissionSample};
+pub use on_screen::EmitterFootprint;
 
 use crate::math::{area_to_solid_angle, luminance, square_to_triangle, Frame};
 use crate::scene::{Material, PunctualLight, Scene, Triangle};
