@@ -325,6 +325,13 @@ impl Band {
         true
     }
 
+    /// Accumulates a sample that is zero in every layer at pixel `p`: only its count moves
+    /// (adding zeros leaves every sum and square as it was, bit for bit).
+    #[inline(always)]
+    pub fn add_zero_sample(&mut self, p: usize) {
+        self.counts[p] += 1;
+    }
+
     /// Samples kept at pixel `p` of this band.
     pub fn samples_at(&self, p: usize) -> u64 {
         self.counts[p]

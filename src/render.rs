@@ -109,6 +109,10 @@ impl CameraPass<'_> {
         for row in 0..band.rows {
             let y = band.y0 + row;
             for x in 0..width {
+                if !self.phase.may_contribute(x, y) {
+                    band.add_zero_sample((row * width + x) as usize);
+                    continue;
+                }
                 let (sample, mut sampler) =
                     camera_sample(self.ctx, &self.rays, width, x, y, self.pass);
                 values.fill(Color::ZERO);

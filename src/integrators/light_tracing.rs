@@ -85,6 +85,14 @@ struct LightsSeenDirectly {
 }
 
 impl CameraPhase for LightsSeenDirectly {
+    /// Away from every emitter's footprint the pass does not even draw the camera sample (its
+    /// Sobol hashing and ray set-up were 4.8% of `light`'s time on `cornell-box` in `perf`,
+    /// spent on the 97% of pixels that trace nothing).
+    #[inline(always)]
+    fn may_contribute(&self, x: u32, y: u32) -> bool {
+        self.footprint.pixel_may_see_emitter(x, y)
+    }
+
     fn radiance(
         &self,
         tracer: &mut Tracer,

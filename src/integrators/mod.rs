@@ -41,6 +41,15 @@ pub trait CameraPhase: Sync {
         sampler: &mut Sampler,
         out: &mut [Color],
     );
+
+    /// Whether pixel (x, y)'s camera sample may add anything this pass. A phase that knows it
+    /// cannot (light tracing's lights seen directly, away from every emitter) lets the pass
+    /// skip drawing the sample, as a sample of zero in every layer: it moves no sum, only the
+    /// pixel's count.
+    #[inline(always)]
+    fn may_contribute(&self, _x: u32, _y: u32) -> bool {
+        true
+    }
 }
 
 /// A forward method's camera phase is the integrator itself: its light phase is empty.
@@ -54,6 +63,11 @@ impl<T: CameraPhase> CameraPhase for &T {
         out: &mut [Color],
     ) {
         (**self).radiance(tracer, sample, sampler, out)
+    }
+
+    #[inline(always)]
+    fn may_contribute(&self, x: u32, y: u32) -> bool {
+        (**self).may_contribute(x, y)
     }
 }
 

@@ -129,6 +129,19 @@ impl EmitterFootprint {
         self.covered[(ty * self.tiles_x + tx) as usize]
     }
 
+    /// Whether some camera ray of pixel (x, y) may meet an emitter's front: its raster
+    /// positions lie in [x, x + 1] × [y, y + 1] (the jitter's x + u can round up to x + 1), so
+    /// the tiles of both ends on each axis are asked.
+    #[inline(always)]
+    pub fn pixel_may_see_emitter(&self, x: u32, y: u32) -> bool {
+        let tiles =
+            |v: u32, count: u32| ((v / TILE).min(count - 1), ((v + 1) / TILE).min(count - 1));
+        let (x0, x1) = tiles(x, self.tiles_x);
+        let (y0, y1) = tiles(y, self.tiles_y);
+        let at = |tx: u32, ty: u32| self.covered[(ty * self.tiles_x + tx) as usize];
+        at(x0, y0) || at(x1, y0) || at(x0, y1) || at(x1, y1)
+    }
+
     /// The share of the image's tiles marked.
     pub fn covered_share(&self) -> f32 {
         self.covered.iter().filter(|&&c| c).count() as f32 / self.covered.len() as f32
@@ -145,8 +158,9 @@ mod tests {
     use glam::Vec3;
 
     /// Every camera ray that meets an emitter's front passes through a marked tile: tested on
-    /// every pixel of two built-in scenes at four raster positions each (the corners of a
-    /// pixel's box are where a rectangle's rounding would show), and the mask is small.
+    /// every pixel of two built-in scenes at nine raster positions each (the corners of a
+    /// pixel's box are where a rectangle's rounding would show, and x + 1 is where a jitter
+    /// can round up to), asked both by raster position and by pixel; and the mask is small.
     #[test]
     fn every_camera_ray_that_sees_an_emitter_lies_in_a_marked_tile() {
         for (name, most) in [("cornell-box", 0.1), ("veach-mis", 0.2)] {
@@ -159,8 +173,8 @@ mod tests {
             let mut seen = 0;
             for y in 0..size.y as u32 {
                 for x in 0..size.x as u32 {
-                    for offset in [0.0, 0.999] {
-                        for offset_y in [0.0, 0.999] {
+                    for offset in [0.0, 0.999, 1.0] {
+                        for offset_y in [0.0, 0.999, 1.0] {
                             let raster = Vec2::new(x as f32 + offset, y as f32 + offset_y);
                             let dir = rays.direction(raster);
                             let Some(hit) = tracer.intersect(rays.origin, dir, NO_TRIANGLE) else {
@@ -172,6 +186,10 @@ mod tests {
                             {
                                 seen += 1;
                                 assert!(footprint.may_see_emitter(raster), "{name} at {raster}");
+                                assert!(
+                                    footprint.pixel_may_see_emitter(x, y),
+                                    "{name}: pixel ({x}, {y}) at {raster}"
+                                );
                             }
                         }
                     }
@@ -183,6 +201,17 @@ mod tests {
                 "{name}: no emitter in view, so nothing was tested"
             );
             assert!(share > 0.0 && share < most, "{name}: {share} of the tiles");
+            // The pixel test asks at most four tiles: it passes a few more pixels than the
+            // tiles' share, never most of the image.
+            let pixels = (0..size.y as u32)
+                .flat_map(|y| (0..size.x as u32).map(move |x| (x, y)))
+                .filter(|&(x, y)| footprint.pixel_may_see_emitter(x, y))
+                .count() as f32
+                / (size.x * size.y);
+            assert!(
+                pixels >= share && pixels < 1.5 * most,
+                "{name}: {pixels} of the pixels against {share} of the tiles"
+            );
         }
     }
 
