@@ -11,6 +11,7 @@
 //! in every layer.
 
 use crate::Color;
+use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Mutex, MutexGuard, TryLockError};
 
@@ -258,8 +259,11 @@ impl Film {
             self.count_dropped(b.dropped);
         }
         let layers = self.layers.len();
-        let mut pass_value = Vec::new();
-        for i in 0..self.bands.len() {
+        // Band by band on the pass's thread pool: each band's sums are its own, so the result
+        // is the same whichever thread adds them. Run by one thread, this merge left the others
+        // idle (`bench`'s film column: 7% of `bdpt`'s time on 2 threads, 2–3% of `light`'s).
+        (0..self.bands.len()).into_par_iter().for_each(|i| {
+            let mut pass_value = Vec::new();
             let mut band = self.lock_band(i);
             let base = (band.y0 * self.width) as usize;
             let n = (band.rows * self.width) as usize;
@@ -296,7 +300,7 @@ impl Film {
                     }
                 }
             }
-        }
+        });
         self.splat_passes.fetch_add(1, Ordering::Release);
     }
 }
