@@ -262,45 +262,46 @@ impl Film {
         // Band by band on the pass's thread pool: each band's sums are its own, so the result
         // is the same whichever thread adds them. Run by one thread, this merge left the others
         // idle (`bench`'s film column: 7% of `bdpt`'s time on 2 threads, 2–3% of `light`'s).
-        (0..self.bands.len()).into_par_iter().for_each(|i| {
-            let mut pass_value = Vec::new();
-            let mut band = self.lock_band(i);
-            let base = (band.y0 * self.width) as usize;
-            let n = (band.rows * self.width) as usize;
-            for l in 0..layers {
-                let used: Vec<&Vec<Color>> = buffers
-                    .iter()
-                    .filter_map(|b| b.layers.get(l).filter(|v| !v.is_empty()))
-                    .collect();
-                if used.is_empty() && l > 0 {
-                    continue;
-                }
-                pass_value.clear();
-                pass_value.extend((0..n).map(|p| {
-                    used.iter()
-                        .fold(glam::DVec3::ZERO, |s, v| s + v[base + p].as_dvec3())
-                }));
-                let band = &mut *band;
-                if band.splats[l].is_empty() {
-                    band.splats[l] = vec![0.0; n * 3];
-                }
-                for (p, v) in pass_value.iter().enumerate() {
-                    for c in 0..3 {
-                        band.splats[l][p * 3 + c] += v[c];
+        (0..self.bands.len())
+            .into_par_iter()
+            .for_each_init(Vec::new, |pass_value, i| {
+                let mut band = self.lock_band(i);
+                let base = (band.y0 * self.width) as usize;
+                let n = (band.rows * self.width) as usize;
+                for l in 0..layers {
+                    let used: Vec<&Vec<Color>> = buffers
+                        .iter()
+                        .filter_map(|b| b.layers.get(l).filter(|v| !v.is_empty()))
+                        .collect();
+                    if used.is_empty() && l > 0 {
+                        continue;
                     }
-                }
-                if l == 0 {
-                    if band.splat_squares.is_empty() {
-                        band.splat_squares = vec![0.0; n * 3];
+                    pass_value.clear();
+                    pass_value.extend((0..n).map(|p| {
+                        used.iter()
+                            .fold(glam::DVec3::ZERO, |s, v| s + v[base + p].as_dvec3())
+                    }));
+                    let band = &mut *band;
+                    if band.splats[l].is_empty() {
+                        band.splats[l] = vec![0.0; n * 3];
                     }
                     for (p, v) in pass_value.iter().enumerate() {
                         for c in 0..3 {
-                            band.splat_squares[p * 3 + c] += v[c] * v[c];
+                            band.splats[l][p * 3 + c] += v[c];
+                        }
+                    }
+                    if l == 0 {
+                        if band.splat_squares.is_empty() {
+                            band.splat_squares = vec![0.0; n * 3];
+                        }
+                        for (p, v) in pass_value.iter().enumerate() {
+                            for c in 0..3 {
+                                band.splat_squares[p * 3 + c] += v[c] * v[c];
+                            }
                         }
                     }
                 }
-            }
-        });
+            });
         self.splat_passes.fetch_add(1, Ordering::Release);
     }
 }

@@ -124,9 +124,7 @@ impl EmitterFootprint {
     /// Whether a camera ray through raster position `raster` may meet an emitter's front.
     #[inline(always)]
     pub fn may_see_emitter(&self, raster: Vec2) -> bool {
-        let tx = (raster.x.max(0.0) as u32 / TILE).min(self.tiles_x - 1);
-        let ty = (raster.y.max(0.0) as u32 / TILE).min(self.tiles_y - 1);
-        self.covered[(ty * self.tiles_x + tx) as usize]
+        self.covers(raster.x.max(0.0) as u32, raster.y.max(0.0) as u32)
     }
 
     /// Whether some camera ray of pixel (x, y) may meet an emitter's front: its raster
@@ -134,12 +132,19 @@ impl EmitterFootprint {
     /// the tiles of both ends on each axis are asked.
     #[inline(always)]
     pub fn pixel_may_see_emitter(&self, x: u32, y: u32) -> bool {
-        let tiles =
-            |v: u32, count: u32| ((v / TILE).min(count - 1), ((v + 1) / TILE).min(count - 1));
-        let (x0, x1) = tiles(x, self.tiles_x);
-        let (y0, y1) = tiles(y, self.tiles_y);
-        let at = |tx: u32, ty: u32| self.covered[(ty * self.tiles_x + tx) as usize];
-        at(x0, y0) || at(x1, y0) || at(x0, y1) || at(x1, y1)
+        self.covers(x, y)
+            || self.covers(x + 1, y)
+            || self.covers(x, y + 1)
+            || self.covers(x + 1, y + 1)
+    }
+
+    /// Whether the tile holding whole-pixel position (x, y) is marked; positions past the
+    /// image's edge belong to its last tile.
+    #[inline(always)]
+    fn covers(&self, x: u32, y: u32) -> bool {
+        let tx = (x / TILE).min(self.tiles_x - 1);
+        let ty = (y / TILE).min(self.tiles_y - 1);
+        self.covered[(ty * self.tiles_x + tx) as usize]
     }
 
     /// The share of the image's tiles marked.
