@@ -43,6 +43,9 @@ pub struct Film {
     bands: Vec<Mutex<Band>>,
     dropped: AtomicU64,
     splat_passes: AtomicU64,
+    /// Splat buffers of earlier passes, zeroed, for the next light phase
+    /// ([`Film::splat_buffers`]).
+    spare_splats: Mutex<Vec<SplatBuffer>>,
 }
 
 /// Mean RGB values of one layer, row-major, y down.
@@ -101,6 +104,7 @@ impl Film {
             bands,
             dropped: AtomicU64::new(0),
             splat_passes: AtomicU64::new(0),
+            spare_splats: Mutex::new(Vec::new()),
         }
     }
 
@@ -244,6 +248,45 @@ impl Film {
             }
         });
         img
+    }
+
+    /// `count` empty splat buffers for a light phase: those an earlier pass gave back
+    /// ([`Film::recycle_splat_buffers`]), with the layer images they had, zeroed, and new ones
+    /// for the rest. Fresh buffers each pass cost `bdpt` at its default `strategy_depth` a
+    /// fifth of its samples/s on SmallVCM's box (256², 2 threads): about 15 full-size layers a
+    /// thread, allocated as new pages every pass, zeroed by the kernel at their first touch
+    /// and unmapped again after the merge (page faults and TLB shootdowns, 5% of its time).
+    pub fn splat_buffers(&self, count: usize) -> Vec<SplatBuffer> {
+        let mut buffers =
+            std::mem::take(&mut *self.spare_splats.lock().unwrap_or_else(|e| e.into_inner()));
+        // Spares past `count` (a pass on fewer threads than the last) are freed, not kept.
+        buffers.truncate(count);
+        buffers.resize_with(count, || {
+            SplatBuffer::new(self.width, self.height, self.layers.len())
+        });
+        buffers
+    }
+
+    /// Takes back a light phase's splat buffers, merged or not: zeroes every layer image they
+    /// hold (on the pass's thread pool) and keeps them for the next [`Film::splat_buffers`].
+    pub fn recycle_splat_buffers(&self, mut buffers: Vec<SplatBuffer>) {
+        buffers.retain(|b| {
+            b.width == self.width && b.height == self.height && b.layers.len() == self.layers.len()
+        });
+        buffers
+            .iter_mut()
+            .flat_map(|b| {
+                b.dropped = 0;
+                b.layers.iter_mut()
+            })
+            .filter(|image| !image.is_empty())
+            .collect::<Vec<_>>()
+            .into_par_iter()
+            .for_each(|image| image.fill(Color::ZERO));
+        self.spare_splats
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .extend(buffers);
     }
 
     /// Light passes whose splats have been added.
@@ -514,5 +557,44 @@ mod tests {
         assert_eq!(film.snapshot(1).get(0, 0), Color::splat(0.5));
         // Passes of 6 and 0: sample variance 18, variance of the mean 9.
         assert!((film.variance_of_mean().get(1, 5).x - 9.0).abs() < 1e-5);
+    }
+
+    /// A pass's splat buffers, given back, are the next pass's: zeroed, their layer images'
+    /// memory kept, their drop counts cleared; and the next pass's splats through them land
+    /// as through new ones. Buffers of another size are not kept.
+    #[test]
+    fn recycled_splat_buffers_come_back_zeroed_with_their_memory() {
+        let film = Film::new(4, 6, vec!["image".into(), "extra".into()]);
+        let mut first = film.splat_buffers(2);
+        assert_eq!(first.len(), 2);
+        first[0].splat(1, glam::Vec2::new(2.5, 3.5), Color::splat(4.0));
+        first[1].splat(0, glam::Vec2::new(0.5, 0.5), Color::splat(f32::INFINITY));
+        let memory = first[0].layers[1].as_ptr();
+        film.add_splat_pass(&first);
+        film.recycle_splat_buffers(first);
+        film.recycle_splat_buffers(vec![SplatBuffer::new(5, 6, 2), SplatBuffer::new(4, 6, 1)]);
+
+        let mut second = film.splat_buffers(3);
+        assert_eq!(second.len(), 3);
+        let reused = second
+            .iter()
+            .position(|b| !b.layers[1].is_empty())
+            .expect("the buffer that splatted to layer 1 comes back with its image");
+        assert_eq!(second[reused].layers[1].as_ptr(), memory);
+        assert!(second
+            .iter()
+            .all(|b| b.dropped == 0 && b.width == 4 && b.height == 6 && b.layers.len() == 2));
+        assert!(second
+            .iter()
+            .flat_map(|b| b.layers.iter().flatten())
+            .all(|c| *c == Color::ZERO));
+        second[reused].splat(1, glam::Vec2::new(0.5, 0.5), Color::splat(2.0));
+        film.add_splat_pass(&second);
+        assert_eq!(film.dropped(), 1);
+        // Two passes: 4 then 0 at (2, 3), 0 then 2 at (0, 0).
+        let extra = film.snapshot(1);
+        assert_eq!(extra.get(2, 3), Color::splat(2.0));
+        assert_eq!(extra.get(0, 0), Color::splat(1.0));
+        assert_eq!(film.snapshot(0).get(0, 0), Color::ZERO);
     }
 }

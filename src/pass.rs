@@ -164,8 +164,12 @@ impl<'a> LightPhase<'a> {
     ) -> Option<LightPaths<T>> {
         let layers = self.film.layer_names().len();
         let threads = rayon::current_num_threads().max(1);
-        let buffers: Vec<Mutex<SplatBuffer>> = (0..threads)
-            .map(|_| Mutex::new(SplatBuffer::new(self.width, self.height, layers)))
+        debug_assert_eq!(layers, self.film.layer_names().len());
+        let buffers: Vec<Mutex<SplatBuffer>> = self
+            .film
+            .splat_buffers(threads)
+            .into_iter()
+            .map(Mutex::new)
             .collect();
         let seed = mix64(self.seed ^ LIGHT_STREAM_SALT);
         let started = Instant::now();
@@ -230,17 +234,19 @@ impl<'a> LightPhase<'a> {
             }
         }
         add_nanos(&self.totals.light_nanos, started);
+        let splats: Vec<SplatBuffer> = buffers
+            .into_iter()
+            .map(|b| b.into_inner().unwrap_or_else(|e| e.into_inner()))
+            .collect();
         if stopped || self.stopped() {
+            self.film.recycle_splat_buffers(splats);
             return None;
         }
         let started = Instant::now();
         if self.film.splat_passes() == self.pass {
-            let splats: Vec<SplatBuffer> = buffers
-                .into_iter()
-                .map(|b| b.into_inner().unwrap_or_else(|e| e.into_inner()))
-                .collect();
             self.film.add_splat_pass(&splats);
         }
+        self.film.recycle_splat_buffers(splats);
         add_nanos(&self.totals.splat_nanos, started);
         Some(out)
     }
