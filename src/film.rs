@@ -289,6 +289,59 @@ impl Film {
             .extend(buffers);
     }
 
+    /// [`Film::add_splat_pass`] on band `i`, with `pass_value` as scratch. Flat loops over
+    /// the components, which the compiler vectorises: a loop over pixels and their three
+    /// channels did not, and cost `bdpt` at its default `strategy_depth` (16 splat layers)
+    /// about 60 instructions a pixel and layer.
+    #[inline(always)]
+    fn add_band_splats(&self, i: usize, buffers: &[SplatBuffer], pass_value: &mut Vec<f64>) {
+        let mut band = self.lock_band(i);
+        let band = &mut *band;
+        let (start, end) = (
+            (band.y0 * self.width) as usize * 3,
+            ((band.y0 + band.rows) * self.width) as usize * 3,
+        );
+        for l in 0..self.layers.len() {
+            let used: Vec<&[f32]> = buffers
+                .iter()
+                .filter_map(|b| b.layers.get(l).filter(|v| !v.is_empty()))
+                .map(|v| &components(v)[start..end])
+                .collect();
+            if used.is_empty() && l > 0 {
+                continue;
+            }
+            if band.splats[l].is_empty() {
+                band.splats[l] = vec![0.0; end - start];
+            }
+            if l == 0 && band.splat_squares.is_empty() {
+                band.splat_squares = vec![0.0; end - start];
+            }
+            // Nothing splatted to the image this pass: its pass value is zero, which adds
+            // nothing to the sums or the squares.
+            let Some((first, rest)) = used.split_first() else {
+                continue;
+            };
+            // The pass's value, summed over the threads' buffers in their order (the first
+            // stands for 0 + first: the same sum, but for the sign of a zero, which adding it
+            // to a sum that starts at +0 cannot show).
+            pass_value.clear();
+            pass_value.extend(first.iter().map(|&x| x as f64));
+            for b in rest {
+                for (s, &x) in pass_value.iter_mut().zip(b.iter()) {
+                    *s += x as f64;
+                }
+            }
+            for (s, v) in band.splats[l].iter_mut().zip(pass_value.iter()) {
+                *s += v;
+            }
+            if l == 0 {
+                for (q, v) in band.splat_squares.iter_mut().zip(pass_value.iter()) {
+                    *q += v * v;
+                }
+            }
+        }
+    }
+
     /// Light passes whose splats have been added.
     pub fn splat_passes(&self) -> u64 {
         self.splat_passes.load(Ordering::Acquire)
@@ -301,74 +354,55 @@ impl Film {
         for b in buffers {
             self.count_dropped(b.dropped);
         }
-        let layers = self.layers.len();
         // Band by band on the pass's thread pool: each band's sums are its own, so the result
         // is the same whichever thread adds them. Run by one thread, this merge left the others
         // idle (`bench`'s film column: 7% of `bdpt`'s time on 2 threads, 2–3% of `light`'s).
-        (0..self.bands.len())
-            .into_par_iter()
-            .for_each_init(Vec::new, |pass_value, i| {
-                let mut band = self.lock_band(i);
-                let base = (band.y0 * self.width) as usize;
-                let n = (band.rows * self.width) as usize;
-                for l in 0..layers {
-                    let used: Vec<&Vec<Color>> = buffers
-                        .iter()
-                        .filter_map(|b| b.layers.get(l).filter(|v| !v.is_empty()))
-                        .collect();
-                    if used.is_empty() && l > 0 {
-                        continue;
-                    }
-                    pass_value.clear();
-                    pass_value.extend((0..n).map(|p| {
-                        used.iter()
-                            .fold(glam::DVec3::ZERO, |s, v| s + v[base + p].as_dvec3())
-                    }));
-                    let band = &mut *band;
-                    if band.splats[l].is_empty() {
-                        band.splats[l] = vec![0.0; n * 3];
-                    }
-                    for (p, v) in pass_value.iter().enumerate() {
-                        for c in 0..3 {
-                            band.splats[l][p * 3 + c] += v[c];
-                        }
-                    }
-                    if l == 0 {
-                        if band.splat_squares.is_empty() {
-                            band.splat_squares = vec![0.0; n * 3];
-                        }
-                        for (p, v) in pass_value.iter().enumerate() {
-                            for c in 0..3 {
-                                band.splat_squares[p * 3 + c] += v[c] * v[c];
-                            }
-                        }
-                    }
-                }
-            });
+        (0..self.bands.len()).into_par_iter().for_each_init(
+            Vec::new,
+            |pass_value: &mut Vec<f64>, i| {
+                crate::simd::with_avx2(
+                    #[inline(always)]
+                    || self.add_band_splats(i, buffers, pass_value),
+                )
+            },
+        );
         self.splat_passes.fetch_add(1, Ordering::Release);
     }
 }
+
+/// The components of `colors` in memory order: x, y, z of each.
+#[inline(always)]
+fn components(colors: &[Color]) -> &[f32] {
+    // SAFETY: glam's Vec3 is `#[repr(C)]` over three f32s with no padding (asserted below), so
+    // `colors` is 3 × len f32s, suitably aligned, borrowed for as long as `colors` is.
+    unsafe { std::slice::from_raw_parts(colors.as_ptr().cast::<f32>(), colors.len() * 3) }
+}
+
+const _: () = assert!(
+    std::mem::size_of::<Color>() == 3 * std::mem::size_of::<f32>()
+        && std::mem::align_of::<Color>() == std::mem::align_of::<f32>()
+);
 
 impl Band {
     /// Accumulates one sample (one value per layer) at pixel `p` of this band (row-major inside
     /// the band). Returns false, storing nothing, if any value is NaN or infinite.
     #[inline(always)]
     pub fn add_sample(&mut self, p: usize, values: &[Color]) -> bool {
-        if !values.iter().all(|v| v.is_finite()) {
+        let v = components(values);
+        // Every component tested, without an early exit, and the sums added as one flat loop:
+        // both vectorise (a loop over layers and channels did not: `bdpt`'s 56 layers cost
+        // about 1 100 instructions a sample here).
+        if !v.iter().fold(true, |finite, x| finite & x.is_finite()) {
             return false;
         }
-        let stride = values.len() * 3;
-        let s = &mut self.sums[p * stride..(p + 1) * stride];
-        for (l, v) in values.iter().enumerate() {
-            s[l * 3] += v.x as f64;
-            s[l * 3 + 1] += v.y as f64;
-            s[l * 3 + 2] += v.z as f64;
+        let stride = v.len();
+        for (s, &x) in self.sums[p * stride..(p + 1) * stride].iter_mut().zip(v) {
+            *s += x as f64;
         }
-        let q = &mut self.squares[p * 3..p * 3 + 3];
-        let v = values[0].as_dvec3();
-        q[0] += v.x * v.x;
-        q[1] += v.y * v.y;
-        q[2] += v.z * v.z;
+        for (q, &x) in self.squares[p * 3..p * 3 + 3].iter_mut().zip(&v[..3]) {
+            let x = x as f64;
+            *q += x * x;
+        }
         self.counts[p] += 1;
         true
     }
