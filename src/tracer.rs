@@ -61,14 +61,28 @@ impl<'a> Tracer<'a> {
             });
         }
         let scene = self.scene;
+        // Each accepted candidate's shading data is prefetched: `SurfaceInteraction::from_hit`
+        // reads it as soon as the query returns, and on a dense mesh it lies beyond the L2
+        // cache (a 100-byte record a triangle: 8 MiB on `lamp-caustic`), where waiting for it
+        // was 5.7% of `mis`'s time there. `mis` on `lamp-caustic` +3.6%, `bdpt` on SmallVCM's
+        // box +3% (256², 1 thread, 7 alternated rounds, medians).
         if scene.alpha_tested {
             let key = crate::scene::ray_key(origin, dir);
-            let meets = |tri, b1, b2| scene.meets(tri, b1, b2, key);
+            let meets = |tri, b1, b2| {
+                let meets = scene.meets(tri, b1, b2, key);
+                if meets {
+                    scene.prefetch_triangle(tri);
+                }
+                meets
+            };
             scene
                 .accel
                 .intersect_where(origin, dir, f32::INFINITY, skip, &meets)
         } else {
-            scene.accel.intersect(origin, dir, f32::INFINITY, skip)
+            let prefetch = |tri| scene.prefetch_triangle(tri);
+            scene
+                .accel
+                .intersect_hinting(origin, dir, f32::INFINITY, skip, &prefetch)
         }
     }
 

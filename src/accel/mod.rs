@@ -162,6 +162,25 @@ impl Accel {
         self.query::<false>(origin, dir, t_max, [skip, NO_TRIANGLE], &every_hit)
     }
 
+    /// [`Accel::intersect`] calling `candidate(triangle)` on each nearer hit as the traversal
+    /// finds it, the last call being the hit it returns: time for a caller to bring what it
+    /// will read of that triangle into the cache while the traversal goes on.
+    #[inline]
+    pub fn intersect_hinting(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        t_max: f32,
+        skip: u32,
+        candidate: &impl Fn(u32),
+    ) -> Option<Hit> {
+        let meets = |triangle, _, _| {
+            candidate(triangle);
+            true
+        };
+        self.query::<false>(origin, dir, t_max, [skip, NO_TRIANGLE], &meets)
+    }
+
     /// True when something blocks `origin + t·dir` for t in (0, t_max), ignoring the triangles
     /// the segment starts and ends on.
     #[inline]
@@ -497,6 +516,35 @@ mod tests {
     /// nodes, the last as a large scene's tree is) and the portable one (obvhs's
     /// compressed-node test, one lane at a time) find the same hits, to the bit, and the
     /// nearest one, as testing every triangle finds it.
+    /// The hinting query finds the same hits as the plain one, and the last candidate it
+    /// hands on is the hit it returns (the one a caller prefetches for).
+    #[test]
+    fn hinting_queries_hand_on_their_hit_last() {
+        let scene = crate::bench::height_field(40);
+        let rays = crate::bench::random_rays(&scene, 4_000, 5);
+        let mut hits = 0;
+        for r in rays.iter().filter(|r| !r.shadow) {
+            let last = std::cell::Cell::new(None);
+            let candidates = std::cell::Cell::new(0);
+            let hinted =
+                scene
+                    .accel
+                    .intersect_hinting(r.origin, r.dir, r.t_max, NO_TRIANGLE, &|t| {
+                        last.set(Some(t));
+                        candidates.set(candidates.get() + 1);
+                    });
+            let plain = scene.accel.intersect(r.origin, r.dir, r.t_max, NO_TRIANGLE);
+            assert_eq!(
+                hinted.map(|h| (h.triangle, h.t, h.b1, h.b2)),
+                plain.map(|h| (h.triangle, h.t, h.b1, h.b2))
+            );
+            assert_eq!(last.get(), plain.map(|h| h.triangle));
+            assert_eq!(candidates.get() == 0, plain.is_none());
+            hits += plain.is_some() as u32;
+        }
+        assert!(hits > 500, "{hits}");
+    }
+
     #[test]
     fn fast_portable_and_brute_force_queries_agree() {
         let scene = crate::bench::height_field(40);
