@@ -252,10 +252,11 @@ impl Film {
 
     /// `count` empty splat buffers for a light phase: those an earlier pass gave back
     /// ([`Film::recycle_splat_buffers`]), with the layer images they had, zeroed, and new ones
-    /// for the rest. Fresh buffers each pass cost `bdpt` at its default `strategy_depth` a
-    /// fifth of its samples/s on SmallVCM's box (256², 2 threads): about 15 full-size layers a
-    /// thread, allocated as new pages every pass, zeroed by the kernel at their first touch
-    /// and unmapped again after the merge (page faults and TLB shootdowns, 5% of its time).
+    /// for the rest. `bdpt` at its default `strategy_depth` splats to 13 full-size layers a
+    /// thread; new buffers were new pages every pass, zeroed by the kernel at their first touch
+    /// and unmapped after the merge (page faults and TLB shootdowns: 6.7% of its time in the
+    /// kernel on SmallVCM's box, 256², 2 threads, 4.0% with the buffers kept, and 5–6% more
+    /// samples/s).
     pub fn splat_buffers(&self, count: usize) -> Vec<SplatBuffer> {
         let mut buffers =
             std::mem::take(&mut *self.spare_splats.lock().unwrap_or_else(|e| e.into_inner()));
@@ -291,8 +292,8 @@ impl Film {
 
     /// [`Film::add_splat_pass`] on band `i`, with `pass_value` as scratch. Flat loops over
     /// the components, which the compiler vectorises: a loop over pixels and their three
-    /// channels did not, and cost `bdpt` at its default `strategy_depth` (16 splat layers)
-    /// about 60 instructions a pixel and layer.
+    /// channels did not (with [`Band::add_sample`]'s, these loops cut `bdpt`'s instructions by
+    /// 5.7% at its default `strategy_depth`, whose 13 splat layers all take a merge).
     #[inline(always)]
     fn add_band_splats(&self, i: usize, buffers: &[SplatBuffer], pass_value: &mut Vec<f64>) {
         let mut band = self.lock_band(i);
@@ -390,8 +391,8 @@ impl Band {
     pub fn add_sample(&mut self, p: usize, values: &[Color]) -> bool {
         let v = components(values);
         // Every component tested, without an early exit, and the sums added as one flat loop:
-        // both vectorise (a loop over layers and channels did not: `bdpt`'s 56 layers cost
-        // about 1 100 instructions a sample here).
+        // both vectorise, where a loop over layers and channels did not (`bdpt` has 44 layers
+        // at its default `strategy_depth`).
         if !v.iter().fold(true, |finite, x| finite & x.is_finite()) {
             return false;
         }
