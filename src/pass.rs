@@ -162,9 +162,7 @@ impl<'a> LightPhase<'a> {
         count: usize,
         trace: impl Fn(&mut LightPathContext, &mut Vec<T>) + Sync,
     ) -> Option<LightPaths<T>> {
-        let layers = self.film.layer_names().len();
         let threads = rayon::current_num_threads().max(1);
-        debug_assert_eq!(layers, self.film.layer_names().len());
         let buffers: Vec<Mutex<SplatBuffer>> = self
             .film
             .splat_buffers(threads)

@@ -512,10 +512,6 @@ mod tests {
         assert!(!accel.occluded(o, d, 4.0, NO_TRIANGLE, NO_TRIANGLE));
     }
 
-    /// The fast paths (AVX2 triangle blocks under decoded, compressed or partly decoded
-    /// nodes, the last as a large scene's tree is) and the portable one (obvhs's
-    /// compressed-node test, one lane at a time) find the same hits, to the bit, and the
-    /// nearest one, as testing every triangle finds it.
     /// The hinting query finds the same hits as the plain one, and the last candidate it
     /// hands on is the hit it returns (the one a caller prefetches for).
     #[test]
@@ -545,6 +541,10 @@ mod tests {
         assert!(hits > 500, "{hits}");
     }
 
+    /// The fast paths (AVX2 triangle blocks under decoded, compressed or partly decoded
+    /// nodes, the last as a large scene's tree is) and the portable one (obvhs's
+    /// compressed-node test, one lane at a time) find the same hits, to the bit, and the
+    /// nearest one, as testing every triangle finds it.
     #[test]
     fn fast_portable_and_brute_force_queries_agree() {
         let scene = crate::bench::height_field(40);
