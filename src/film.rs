@@ -290,25 +290,21 @@ impl Film {
             .extend(buffers);
     }
 
-    /// [`Film::add_splat_pass`] on band `i`, with `pass_value` as scratch. Flat loops over
+    /// [`Film::add_splat_pass`] on band `i`: `used[l]` holds the full-image components of
+    /// every buffer that splatted to layer `l`, and `pass_value` is scratch. Flat loops over
     /// the components, which the compiler vectorises: a loop over pixels and their three
     /// channels did not (with [`Band::add_sample`]'s, these loops cut `bdpt`'s instructions by
     /// 5.7% at its default `strategy_depth`, whose 13 splat layers all take a merge).
     #[inline(always)]
-    fn add_band_splats(&self, i: usize, buffers: &[SplatBuffer], pass_value: &mut Vec<f64>) {
+    fn add_band_splats(&self, i: usize, used: &[Vec<&[f32]>], pass_value: &mut Vec<f64>) {
         let mut band = self.lock_band(i);
         let band = &mut *band;
         let (start, end) = (
             (band.y0 * self.width) as usize * 3,
             ((band.y0 + band.rows) * self.width) as usize * 3,
         );
-        for l in 0..self.layers.len() {
-            let used: Vec<&[f32]> = buffers
-                .iter()
-                .filter_map(|b| b.layers.get(l).filter(|v| !v.is_empty()))
-                .map(|v| &components(v)[start..end])
-                .collect();
-            if used.is_empty() && l > 0 {
+        for (l, images) in used.iter().enumerate() {
+            if images.is_empty() && l > 0 {
                 continue;
             }
             if band.splats[l].is_empty() {
@@ -319,16 +315,16 @@ impl Film {
             }
             // Nothing splatted to the image this pass: its pass value is zero, which adds
             // nothing to the sums or the squares.
-            let Some((first, rest)) = used.split_first() else {
+            let Some((first, rest)) = images.split_first() else {
                 continue;
             };
             // The pass's value, summed over the threads' buffers in their order (the first
             // stands for 0 + first: the same sum, but for the sign of a zero, which adding it
             // to a sum that starts at +0 cannot show).
             pass_value.clear();
-            pass_value.extend(first.iter().map(|&x| x as f64));
+            pass_value.extend(first[start..end].iter().map(|&x| x as f64));
             for b in rest {
-                for (s, &x) in pass_value.iter_mut().zip(b.iter()) {
+                for (s, &x) in pass_value.iter_mut().zip(&b[start..end]) {
                     *s += x as f64;
                 }
             }
@@ -358,12 +354,23 @@ impl Film {
         // Band by band on the pass's thread pool: each band's sums are its own, so the result
         // is the same whichever thread adds them. Run by one thread, this merge left the others
         // idle (`bench`'s film column: 7% of `bdpt`'s time on 2 threads, 2–3% of `light`'s).
+        // Each layer's splat images, from the buffers that splatted to it: the same for every
+        // band, so found once a pass.
+        let used: Vec<Vec<&[f32]>> = (0..self.layers.len())
+            .map(|l| {
+                buffers
+                    .iter()
+                    .filter_map(|b| b.layers.get(l).filter(|v| !v.is_empty()))
+                    .map(|v| components(v))
+                    .collect()
+            })
+            .collect();
         (0..self.bands.len()).into_par_iter().for_each_init(
             Vec::new,
             |pass_value: &mut Vec<f64>, i| {
                 crate::simd::with_avx2(
                     #[inline(always)]
-                    || self.add_band_splats(i, buffers, pass_value),
+                    || self.add_band_splats(i, &used, pass_value),
                 )
             },
         );
@@ -470,20 +477,11 @@ impl SplatBuffer {
     /// it. A hint only; nothing is read or written.
     #[inline(always)]
     pub fn prefetch(&self, layer: usize, raster: glam::Vec2) {
-        #[cfg(target_arch = "x86_64")]
         if let (Some(p), Some(image)) = (self.pixel(raster), self.layers.get(layer)) {
             if let Some(pixel) = image.get(p) {
-                // SAFETY: a prefetch does not access memory architecturally; the pointer is
-                // in bounds of `image` anyway.
-                unsafe {
-                    std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
-                        (pixel as *const Color).cast(),
-                    )
-                }
+                crate::simd::prefetch(pixel);
             }
         }
-        #[cfg(not(target_arch = "x86_64"))]
-        let _ = (layer, raster);
     }
 }
 

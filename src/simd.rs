@@ -57,6 +57,20 @@ fn detect() -> bool {
     yes
 }
 
+/// Asks the processor to bring the cache line holding `address` into its L1 cache. A hint:
+/// a prefetch reads nothing architecturally and cannot fault, so any address may be given.
+/// A no-op off x86-64.
+#[inline(always)]
+pub fn prefetch<T>(address: *const T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: PREFETCHT0 does not access memory architecturally; it never faults.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(address.cast())
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = address;
+}
+
 /// Runs `f` compiled for AVX2 + FMA and the bit-manipulation set where the processor has them,
 /// else as built. `f` and what it calls must be `#[inline(always)]` to be compiled into the
 /// AVX2 copy (LLVM may inline a function into a caller with more features, never the other

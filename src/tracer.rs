@@ -64,8 +64,9 @@ impl<'a> Tracer<'a> {
         // Each accepted candidate's shading data is prefetched: `SurfaceInteraction::from_hit`
         // reads it as soon as the query returns, and on a dense mesh it lies beyond the L2
         // cache (a 100-byte record a triangle: 8 MiB on `lamp-caustic`), where waiting for it
-        // was 5.7% of `mis`'s time there. `mis` on `lamp-caustic` +3.6%, `bdpt` on SmallVCM's
-        // box +3% (256², 1 thread, 7 alternated rounds, medians).
+        // was 5.7% of `mis`'s time there. `mis` +1.4% on `lamp-caustic`, +7.3% on
+        // `caustic-glass`, `bdpt` on SmallVCM's box +4.5% (README, "Splat buffers kept, film
+        // sums vectorised, hit records prefetched").
         if scene.alpha_tested {
             let key = crate::scene::ray_key(origin, dir);
             let meets = |tri, b1, b2| {

@@ -108,28 +108,20 @@ impl Scene {
     /// A hint: nothing is read, and an index out of range asks for nothing.
     #[inline(always)]
     pub fn prefetch_triangle(&self, tri: u32) {
-        #[cfg(target_arch = "x86_64")]
         if let (Some(t), Some(ng), Some(light)) = (
             self.triangles.get(tri as usize),
             self.geometric_normals.get(tri as usize),
             self.triangle_light.get(tri as usize),
         ) {
+            // Its first, middle and last bytes: each cache line a 100-byte record can span.
             const RECORD: usize = std::mem::size_of::<Triangle>();
-            let record = (t as *const Triangle).cast::<i8>();
-            // SAFETY: a prefetch does not access memory architecturally, and every address
-            // asked lies within the record or the normal (its first, middle and last bytes
-            // touch each cache line a 100-byte record can span).
-            unsafe {
-                use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-                _mm_prefetch::<_MM_HINT_T0>(record);
-                _mm_prefetch::<_MM_HINT_T0>(record.add(RECORD / 2));
-                _mm_prefetch::<_MM_HINT_T0>(record.add(RECORD - 1));
-                _mm_prefetch::<_MM_HINT_T0>((ng as *const Vec3).cast());
-                _mm_prefetch::<_MM_HINT_T0>((light as *const u32).cast());
-            }
+            let record = (t as *const Triangle).cast::<u8>();
+            crate::simd::prefetch(record);
+            crate::simd::prefetch(record.wrapping_add(RECORD / 2));
+            crate::simd::prefetch(record.wrapping_add(RECORD - 1));
+            crate::simd::prefetch(ng);
+            crate::simd::prefetch(light);
         }
-        #[cfg(not(target_arch = "x86_64"))]
-        let _ = tri;
     }
 
     pub fn material_of(&self, tri: u32) -> &Material {
