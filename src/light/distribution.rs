@@ -4,7 +4,17 @@
 pub struct Distribution1D {
     pmf: Vec<f32>,
     /// Per bucket: probability of keeping the bucket, and its alias.
-    buckets: Vec<(f32, u32)>,
+    buckets: Vec<Bucket>,
+}
+
+/// An alias-table bucket with both of its outcomes' probabilities, so that a draw reads one
+/// 16-byte entry, not the bucket and then the pmf of the outcome at another address.
+#[derive(Clone, Copy, Debug, Default)]
+struct Bucket {
+    keep: f32,
+    alias: u32,
+    pmf: f32,
+    alias_pmf: f32,
 }
 
 impl Distribution1D {
@@ -45,6 +55,16 @@ impl Distribution1D {
         for i in small.into_iter().chain(large) {
             buckets[i] = (1.0, i as u32);
         }
+        let buckets = buckets
+            .into_iter()
+            .enumerate()
+            .map(|(i, (keep, alias))| Bucket {
+                keep,
+                alias,
+                pmf: pmf[i],
+                alias_pmf: pmf[alias as usize],
+            })
+            .collect();
         Distribution1D { pmf, buckets }
     }
 
@@ -74,13 +94,12 @@ impl Distribution1D {
         let fixed = x as u128 * n as u128;
         let i = ((fixed >> 48) as usize).min(n - 1);
         let coin = (fixed as u64 & ((1 << 48) - 1)) as f64 * (1.0 / (1u64 << 48) as f64);
-        let (keep, alias) = self.buckets[i];
-        let chosen = if coin < keep as f64 {
-            i
+        let b = self.buckets[i];
+        let (chosen, p) = if coin < b.keep as f64 {
+            (i, b.pmf)
         } else {
-            alias as usize
+            (b.alias as usize, b.alias_pmf)
         };
-        let p = self.pmf[chosen];
         (p > 0.0).then_some((chosen, p))
     }
 

@@ -66,12 +66,12 @@ pub fn sample_le(
             triangle,
             area,
             normal,
+            vertices: v,
+            material,
         } => {
-            let t = &scene.triangles[triangle as usize];
             let b = square_to_triangle(u_pos);
             let b0 = 1.0 - b.x - b.y;
-            let origin = t.p[0] * b0 + t.p[1] * b.x + t.p[2] * b.y;
-            let uv = t.uv[0] * b0 + t.uv[1] * b.x + t.uv[2] * b.y;
+            let origin = v[0] * b0 + v[1] * b.x + v[2] * b.y;
             let local = square_to_cosine_hemisphere(u_dir);
             let cos_light = local.z;
             if !(cos_light > 0.0) {
@@ -84,7 +84,7 @@ pub fn sample_le(
                 light,
                 origin,
                 dir,
-                beta: scene.emission(triangle, uv) * (cos_light / pdf_emit),
+                beta: scene.emission_at(triangle, material, b) * (cos_light / pdf_emit),
                 pdf_emit,
                 pdf_direct,
                 cos_light,

@@ -139,6 +139,18 @@ impl Scene {
         }
     }
 
+    /// [`Scene::emission`] of triangle `tri`, whose material is `material`, at barycentrics
+    /// (b1, b2) = `b`: the triangle's record is read only for a textured emitter, for its
+    /// texture coordinates (an area light keeps its material, [`crate::light::Light::Area`]).
+    #[inline]
+    pub fn emission_at(&self, tri: u32, material: u32, b: Vec2) -> Color {
+        let m = &self.materials[material as usize];
+        match &m.emissive_texture {
+            Some(t) => m.emission * t.color(self.uv_at(tri, b.x, b.y), &self.textures),
+            None => m.emission,
+        }
+    }
+
     /// The texture coordinate of triangle `tri` at barycentrics (b1, b2).
     #[inline]
     pub fn uv_at(&self, tri: u32, b1: f32, b2: f32) -> Vec2 {
