@@ -124,13 +124,17 @@ impl Scene {
         }
     }
 
+    #[inline(always)]
     pub fn material_of(&self, tri: u32) -> &Material {
         &self.materials[self.triangles[tri as usize].material as usize]
     }
 
     /// Emitted radiance of triangle `tri` at texture coordinate `uv`, towards the side its
-    /// geometric normal faces (zero for non-emissive triangles).
-    #[inline]
+    /// geometric normal faces (zero for non-emissive triangles). Inlined always, as
+    /// [`Scene::emission_at`] is, so that it is compiled into the integrators' AVX2 walks:
+    /// called, both ran out of line in the baseline build (0.2–0.6% of `mis`'s time in
+    /// `perf` on `cornell-box`, `veach-mis` and `glossy-corner`).
+    #[inline(always)]
     pub fn emission(&self, tri: u32, uv: Vec2) -> Color {
         let m = self.material_of(tri);
         match &m.emissive_texture {
@@ -142,7 +146,7 @@ impl Scene {
     /// [`Scene::emission`] of triangle `tri`, whose material is `material`, at barycentrics
     /// (b1, b2) = `b`: the triangle's record is read only for a textured emitter, for its
     /// texture coordinates (an area light keeps its material, [`crate::light::Light::Area`]).
-    #[inline]
+    #[inline(always)]
     pub fn emission_at(&self, tri: u32, material: u32, b: Vec2) -> Color {
         let m = &self.materials[material as usize];
         match &m.emissive_texture {
