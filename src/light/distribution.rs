@@ -3,7 +3,7 @@
 #[derive(Clone, Debug, Default)]
 pub struct Distribution1D {
     pmf: Vec<f32>,
-    /// Per bucket: probability of keeping the bucket, and its alias.
+    /// Per bucket: the probability of keeping it, its alias, and both outcomes' pmf.
     buckets: Vec<Bucket>,
 }
 

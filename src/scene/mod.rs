@@ -136,11 +136,7 @@ impl Scene {
     /// `perf` on `cornell-box`, `veach-mis` and `glossy-corner`).
     #[inline(always)]
     pub fn emission(&self, tri: u32, uv: Vec2) -> Color {
-        let m = self.material_of(tri);
-        match &m.emissive_texture {
-            Some(t) => m.emission * t.color(uv, &self.textures),
-            None => m.emission,
-        }
+        self.emitted_by(self.material_of(tri), || uv)
     }
 
     /// [`Scene::emission`] of triangle `tri`, whose material is `material`, at barycentrics
@@ -148,9 +144,17 @@ impl Scene {
     /// texture coordinates (an area light keeps its material, [`crate::light::Light::Area`]).
     #[inline(always)]
     pub fn emission_at(&self, tri: u32, material: u32, b: Vec2) -> Color {
-        let m = &self.materials[material as usize];
+        self.emitted_by(&self.materials[material as usize], || {
+            self.uv_at(tri, b.x, b.y)
+        })
+    }
+
+    /// The radiance material `m` emits, its emissive texture read at the coordinate `uv`
+    /// gives; `uv` is called only for a textured emitter.
+    #[inline(always)]
+    fn emitted_by(&self, m: &Material, uv: impl FnOnce() -> Vec2) -> Color {
         match &m.emissive_texture {
-            Some(t) => m.emission * t.color(self.uv_at(tri, b.x, b.y), &self.textures),
+            Some(t) => m.emission * t.color(uv(), &self.textures),
             None => m.emission,
         }
     }
