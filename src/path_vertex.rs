@@ -481,7 +481,7 @@ pub fn connect_to_light(
     let w_camera = mis.mis(pdf_emit * cos_here / (pdf_direct * dist2))
         * (mis.vm_factor + path.d_vcm + path.d_vc * mis.mis(pdf_rev));
     let from = si.spawn_origin(ls.wi);
-    if tracer.occluded(from, ls.point, si.triangle, ls.triangle) {
+    if tracer.light_occluded(from, si.triangle, &ls) {
         return None;
     }
     Some(Contribution {

@@ -5,6 +5,7 @@
 //! plain queries.
 
 use crate::accel::Hit;
+use crate::light::LightSample;
 use crate::scene::Scene;
 use glam::Vec3;
 
@@ -90,13 +91,39 @@ impl<'a> Tracer<'a> {
     /// True if the segment from `from` to `to` is blocked; the two triangles are skipped.
     #[inline(always)]
     pub fn occluded(&mut self, from: Vec3, to: Vec3, skip_from: u32, skip_to: u32) -> bool {
+        self.occluded_short_of(from, to, skip_from, skip_to, 0.0)
+    }
+
+    /// True if the shadow ray of light sample `ls`, from `from` (on triangle `skip_from`), is
+    /// blocked. It stops where it enters the emitter's [`crate::light::ClearBall`], inside
+    /// which nothing can block it: the same answer, without walking the light's own subtree.
+    #[inline(always)]
+    pub fn light_occluded(&mut self, from: Vec3, skip_from: u32, ls: &LightSample) -> bool {
+        self.occluded_short_of(from, ls.point, skip_from, ls.triangle, ls.clear_distance)
+    }
+
+    /// [`Tracer::occluded`] testing only the part of the segment more than `clear` from `to`
+    /// (the same ray, a smaller t_max).
+    #[inline(always)]
+    fn occluded_short_of(
+        &mut self,
+        from: Vec3,
+        to: Vec3,
+        skip_from: u32,
+        skip_to: u32,
+        clear: f32,
+    ) -> bool {
         self.counts.shadow += 1;
         // Parametric on the unnormalised direction: t = 1 is the end point (pbrt-v4's SpawnRayTo),
         // stopping short of it by the same few ulps that `offset_origin` keeps off a surface,
         // so an occluder a millimetre from a distant light still casts its shadow.
         let dir = to - from;
-        let margin = crate::accel::surface_offset(to) / dir.length().max(1e-30);
-        let t_max = 1.0 - margin.min(0.5);
+        let length = dir.length().max(1e-30);
+        let margin = crate::accel::surface_offset(to) / length;
+        let mut t_max = 1.0 - margin.min(0.5);
+        if clear > 0.0 {
+            t_max = t_max.min(1.0 - clear / length);
+        }
         if let Some(log) = &mut self.log {
             log.push(LoggedRay {
                 origin: from,

@@ -233,7 +233,7 @@ impl PathTracer {
                     let (f, pdf_bsdf) = si.eval_cos_and_pdf(wo, ls.wi, TransportMode::Radiance);
                     if f.max_element() > 0.0 && ls.li.max_element() > 0.0 && ls.pdf > 0.0 {
                         let from = si.spawn_origin(ls.wi);
-                        if !tracer.occluded(from, ls.point, hit.triangle, ls.triangle) {
+                        if !tracer.light_occluded(from, hit.triangle, &ls) {
                             let contribution = beta * f * ls.li / ls.pdf;
                             match self.strategy {
                                 Strategy::Mis(h) => {
@@ -306,7 +306,7 @@ pub fn direct_lighting(
         let (f, pdf_bsdf) = si.eval_cos_and_pdf(wo, ls.wi, TransportMode::Radiance);
         if f.max_element() > 0.0 && ls.li.max_element() > 0.0 && ls.pdf > 0.0 {
             let from = si.spawn_origin(ls.wi);
-            if !tracer.occluded(from, ls.point, si.triangle, ls.triangle) {
+            if !tracer.light_occluded(from, si.triangle, &ls) {
                 let w = if ls.delta {
                     1.0
                 } else {

@@ -68,6 +68,7 @@ pub fn sample_le(
             normal,
             vertices: v,
             material,
+            ..
         } => {
             let b = square_to_triangle(u_pos);
             let b0 = 1.0 - b.x - b.y;

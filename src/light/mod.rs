@@ -6,10 +6,12 @@
 //! [`pdf_li`] gives the same strategy's density for a direction found by BSDF sampling, as MIS
 //! needs; both are solid-angle densities that include the light-selection probability.
 
+mod clearance;
 mod distribution;
 mod emission;
 mod on_screen;
 
+pub use clearance::ClearBall;
 pub use distribution::Distribution1D;
 pub use emission::{pdf_le, sample_le, EmissionSample};
 pub use on_screen::EmitterFootprint;
@@ -33,6 +35,9 @@ pub enum Light {
         normal: Vec3,
         vertices: [Vec3; 3],
         material: u32,
+        /// The ball round this triangle's emitter that shadow rays to it need not enter, or
+        /// [`ClearBall::NONE`].
+        clear: ClearBall,
     },
     /// Radiant intensity in W/sr.
     Point { position: Vec3, intensity: Color },
@@ -96,22 +101,25 @@ pub fn collect_lights(
 ) -> (Vec<Light>, Vec<u32>) {
     let mut lights = Vec::new();
     let mut triangle_light = vec![u32::MAX; triangles.len()];
-    for (i, t) in triangles.iter().enumerate() {
-        if !materials[t.material as usize].is_emissive() {
-            continue;
-        }
+    let emissive: Vec<u32> = (0..triangles.len() as u32)
+        .filter(|&i| {
+            let t = &triangles[i as usize];
+            let area = t.area();
+            materials[t.material as usize].is_emissive() && area > 0.0 && area.is_finite()
+        })
+        .collect();
+    let balls = clearance::clear_balls(triangles, &emissive);
+    for (&i, clear) in emissive.iter().zip(balls) {
+        let t = &triangles[i as usize];
         let c = t.cross();
-        let area = 0.5 * c.length();
-        if !(area > 0.0 && area.is_finite()) {
-            continue;
-        }
-        triangle_light[i] = lights.len() as u32;
+        triangle_light[i as usize] = lights.len() as u32;
         lights.push(Light::Area {
-            triangle: i as u32,
-            area,
+            triangle: i,
+            area: 0.5 * c.length(),
             normal: c.normalize(),
             vertices: t.p,
             material: t.material,
+            clear,
         });
     }
     for p in punctual {
@@ -199,6 +207,9 @@ pub struct LightSample {
     /// False for directional lights (`distance` is then a point beyond the scene, not a
     /// distance to square).
     pub finite: bool,
+    /// How much of the segment's light end nothing can block ([`ClearBall`]): the shadow ray
+    /// stops this far short of `point`. Zero for punctual lights.
+    pub clear_distance: f32,
 }
 
 /// Samples a light and a point on it as seen from `p` (pbrt-v4 §12.2).
@@ -212,6 +223,7 @@ pub fn sample_li(scene: &Scene, p: Vec3, u_select: Vec2, u: Vec2) -> Option<Ligh
             normal,
             vertices: v,
             material,
+            clear,
         } => {
             let b = square_to_triangle(u);
             let b0 = 1.0 - b.x - b.y;
@@ -238,6 +250,7 @@ pub fn sample_li(scene: &Scene, p: Vec3, u_select: Vec2, u: Vec2) -> Option<Ligh
                 triangle,
                 light: index as u32,
                 finite: true,
+                clear_distance: clear.clear_distance(p, wi, distance),
             })
         }
         Light::Point {
@@ -271,6 +284,7 @@ pub fn sample_li(scene: &Scene, p: Vec3, u_select: Vec2, u: Vec2) -> Option<Ligh
                 triangle: u32::MAX,
                 light: index as u32,
                 finite: false,
+                clear_distance: 0.0,
             })
         }
     }
@@ -300,6 +314,7 @@ fn point_sample(
         triangle: u32::MAX,
         light: index as u32,
         finite: true,
+        clear_distance: 0.0,
     })
 }
 
